@@ -1,0 +1,61 @@
+"""Start and stop real processes for system tests: every process is stopped, by its id."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import time
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class Procs:
+    """Processes started in their own process groups; ``stop_all`` ends every one."""
+
+    def __init__(self):
+        self._procs: list[subprocess.Popen] = []
+
+    def start(self, cmd: list[str], **kwargs) -> subprocess.Popen:
+        kwargs.setdefault('stdout', subprocess.PIPE)
+        kwargs.setdefault('stderr', subprocess.PIPE)
+        kwargs.setdefault('text', True)
+        p = subprocess.Popen(cmd, start_new_session=True, **kwargs)
+        self._procs.append(p)
+        return p
+
+    def stop(self, p: subprocess.Popen, timeout: float = 5.0) -> None:
+        """SIGINT the process group, then SIGTERM, then SIGKILL; always reaps."""
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            if p.poll() is not None:
+                break
+            try:
+                os.killpg(p.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                p.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        # the group may still hold children of a process that exited first
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        if p.poll() is None:
+            p.wait(2.0)
+
+    def stop_all(self) -> None:
+        for p in reversed(self._procs):
+            self.stop(p)
+
+
+def wait_until(pred, timeout: float, interval: float = 0.05) -> bool:
+    """Poll ``pred`` until it is true or ``timeout`` (s) passes; return its last value."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(interval)
+    return bool(pred())
