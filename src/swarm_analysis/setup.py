@@ -23,6 +23,9 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'recorder = swarm_analysis.recorder:main',
+            'swarm-analysis = swarm_analysis.cli:main',
+            'trial_monitor = swarm_analysis.trial_monitor:main',
         ],
     },
 )

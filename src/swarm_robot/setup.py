@@ -23,6 +23,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'robot_node = swarm_robot.robot_node:main',
             'opinion_talker = swarm_robot.opinion_talker:main',
             'opinion_listener = swarm_robot.opinion_listener:main',
         ],

@@ -23,6 +23,8 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'radio_bridge = swarm_sim.radio_bridge:main',
+            'sim_node = swarm_sim.sim_node:main',
         ],
     },
 )

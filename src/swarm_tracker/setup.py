@@ -23,6 +23,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'camera_node = swarm_tracker.camera_node:main',
         ],
     },
 )

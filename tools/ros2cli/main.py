@@ -15,11 +15,15 @@ import sys
 VERBS = {
     'run': 'ros2cli.verb_run',
     'pkg': 'ros2cli.verb_pkg',
+    'topic': 'ros2cli.verb_topic',
+    'bag': 'ros2cli.verb_bag',
 }
 
 EPILOG = """\
 This is swarm-inspect's stand-in for ros2cli, installed because no real `ros2` was found on PATH.
-It covers: ros2 run, ros2 pkg executables|list|prefix%s.
+It covers: ros2 run, ros2 pkg executables|list|prefix%s:
+  ros2 topic list|echo|hz       (no daemon: each call discovers the graph itself)
+  ros2 bag record|info|play|reindex   (rosbag2 folders, MCAP or sqlite3, through rosbags)
 Anything else fails with a message; install ROS 2 Jazzy for the full command line.
 """
 

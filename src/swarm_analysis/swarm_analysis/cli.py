@@ -13,6 +13,10 @@ import sys
 
 # sub-command module names, in the order ``--help`` lists them
 COMMAND_MODULES = (
+    'bench',
+    'calibrate_threshold',
+    'similarity',
+    'track',
 )
 
 

@@ -8,7 +8,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from swarm_robot.opinion_listener import OpinionListener  # noqa: E402
-from swarm_robot.opinion_talker import OpinionTalker, opinion_values  # noqa: E402
+from swarm_robot.opinion_talker import opinion_values, OpinionTalker  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

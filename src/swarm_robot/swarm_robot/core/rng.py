@@ -21,11 +21,46 @@ import numpy as np
 
 DEFAULT_BUFFER = 256
 
+# The seed layout of a trial: ``child_seed(seed, trial, KIND)`` for the trial-wide draws and
+# ``child_seed(seed, trial, KIND, robot)`` for robot ``robot`` (0-based). One layout for the
+# batch engine, the sim node and the robot nodes, so a live robot can replay a batch robot.
+PATTERN, POSES, MOTORS, WALK, MESSAGE, SENSOR, RADIO, TOF = range(8)
+
 
 def spawn_generators(seed: int | np.random.SeedSequence, n: int) -> list[np.random.Generator]:
-    """Return ``n`` independent Generators, child ``i`` of ``SeedSequence(seed)``."""
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    """Return ``n`` independent Generators, child ``i`` of ``SeedSequence(seed)``.
+
+    A pure function of its arguments: a SeedSequence passed in is not advanced (its own
+    ``spawn`` would be, so that a second call would give different children), so child ``i``
+    is always the one with spawn key ``seed.spawn_key + (i,)``.
+    """
+    if isinstance(seed, np.random.SeedSequence):
+        ss = np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key,
+                                    pool_size=seed.pool_size)
+    else:
+        ss = np.random.SeedSequence(seed)
     return [np.random.default_rng(child) for child in ss.spawn(n)]
+
+
+def occurrence_rank(rows: np.ndarray) -> np.ndarray:
+    """For each entry of ``rows``, how many equal entries come before it (0 for the first).
+
+    ``occurrence_rank([4, 2, 4, 4])`` is ``[0, 0, 1, 2]``. Used to give repeated rows
+    successive values in their order of appearance.
+    """
+    rows = np.asarray(rows).reshape(-1)
+    if rows.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    order = np.argsort(rows, kind='stable')
+    srt = rows[order]
+    pos = np.arange(rows.size)
+    first = np.empty(rows.size, dtype=bool)
+    first[0] = True
+    np.not_equal(srt[1:], srt[:-1], out=first[1:])
+    start = np.maximum.accumulate(np.where(first, pos, 0))
+    rank = np.empty(rows.size, dtype=np.int64)
+    rank[order] = pos - start
+    return rank
 
 
 def child_seed(seed: int, *path: int) -> np.random.SeedSequence:
@@ -55,6 +90,9 @@ class Streams:
         for i, g in enumerate(self._gens):
             self._buf[i] = g.random(self._size)
         self._pos = np.zeros(self._n, dtype=np.int64)
+        # scratch for the repeated-row check of ``uniform`` (see there)
+        self._mark = np.zeros(self._n, dtype=np.int64)
+        self._arange = np.arange(0)
 
     @classmethod
     def from_seed(cls, seed: int | np.random.SeedSequence, n: int,
@@ -67,6 +105,26 @@ class Streams:
         """Number of rows."""
         return self._n
 
+    def take(self, rows) -> 'Streams':
+        """A Streams of only ``rows`` (in that order), continuing exactly where they were.
+
+        The new object holds the same Generator objects for those rows and copies their
+        buffered values and positions, so row i of the result hands out what row rows[i] of
+        this one would have. Use one or the other afterwards, not both (they share Generators).
+        """
+        idx = self._index(rows)
+        if idx.size > 1 and not self._unique(idx):
+            raise ValueError('take: rows must not repeat')
+        new = Streams.__new__(Streams)
+        new._gens = [self._gens[i] for i in idx.tolist()]
+        new._n = len(new._gens)
+        new._size = self._size
+        new._buf = self._buf[idx]
+        new._pos = self._pos[idx]
+        new._mark = np.zeros(new._n, dtype=np.int64)
+        new._arange = np.arange(0)
+        return new
+
     def _refill(self, rows: np.ndarray) -> None:
         # Rows whose buffer is spent get the next block of their own Generator. Values not
         # yet handed out are kept, so the sequence of a row never depends on when it refills.
@@ -77,19 +135,43 @@ class Streams:
             self._buf[i, left.size:] = fresh
             self._pos[i] = 0
 
-    def uniform(self, rows: np.ndarray | None = None) -> np.ndarray:
+    def uniform(self, rows: np.ndarray | None = None, assume_unique: bool = False) -> np.ndarray:
         """Next U[0, 1) of each row in ``rows`` (a bool mask or index array; None = all).
 
-        Returns an array with one value per selected row, in row order.
+        Returns an array with one value per selected row, in the order of ``rows``. A row
+        listed several times gets its next values in order of appearance (as that many
+        calls would). ``assume_unique=True`` skips the check for repeated rows (the caller
+        guarantees there are none; a repeat would then get the same value twice).
         """
         idx = self._index(rows)
         if idx.size == 0:
             return np.empty(0)
-        spent = idx[self._pos[idx] >= self._size]
-        if spent.size:
-            self._refill(spent)
-        out = self._buf[idx, self._pos[idx]]
-        self._pos[idx] += 1
+        if not assume_unique and idx.size > 1 and not self._unique(idx):
+            return self._uniform_repeated(idx)
+        pos = self._pos[idx]
+        if pos.max() >= self._size:
+            self._refill(idx[pos >= self._size])
+            pos = self._pos[idx]
+        out = self._buf[idx, pos]
+        self._pos[idx] = pos + 1
+        return out
+
+    def _unique(self, idx: np.ndarray) -> bool:
+        # Each row keeps the position of its last appearance in ``idx``; all rows are unique
+        # exactly when every entry reads back its own position. O(len(idx)), no sort.
+        k = idx.size
+        if self._arange.size < k:
+            self._arange = np.arange(max(k, 2 * self._arange.size))
+        ar = self._arange[:k]
+        self._mark[idx] = ar
+        return bool((self._mark[idx] == ar).all())
+
+    def _uniform_repeated(self, idx: np.ndarray) -> np.ndarray:
+        rank = occurrence_rank(idx)
+        out = np.empty(idx.size)
+        for r in range(int(rank.max()) + 1):
+            sel = rank == r
+            out[sel] = self.uniform(idx[sel])
         return out
 
     def _index(self, rows: np.ndarray | None) -> np.ndarray:
@@ -100,7 +182,7 @@ class Streams:
             if rows.shape != (self._n,):
                 raise ValueError(f'mask of shape {rows.shape} does not fit {self._n} rows')
             return np.flatnonzero(rows)
-        return rows.astype(np.int64, copy=False)
+        return rows.astype(np.int64, copy=False).reshape(-1)
 
     # Derived variates, all by inverse transform of ``uniform``.
 

@@ -1,0 +1,213 @@
+#!/usr/bin/env bash
+# One live trial through the full ROS 2 stack: every node its own process, started with ros2 run.
+#
+#   scripts/run_trial.sh --strategy none|positive|soft [--eta E] --fill F --seed S --robots N
+#                        [--rtf R] [--t-end T] --out DIR [options]
+#
+# Starts the recorder (ros2 bag record -> DIR/bag), trial_monitor, N robot_node processes and the
+# sim_node (or the radio bridge), waits for the monitor's result, stops every process (SIGINT,
+# then SIGTERM, then SIGKILL, each by its process id), prints the result JSON and leaves
+# DIR/result.json, DIR/params.yaml and DIR/logs/<node>.log. If a node dies, the rest are stopped
+# and the script exits non-zero naming the node and its last log lines.
+set -uo pipefail
+
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+
+usage() {
+  cat <<USAGE
+usage: run_trial.sh --strategy none|positive|soft --fill F --seed S --robots N --out DIR
+                    [--eta E] [--rtf R] [--t-end T] [--preset paper|rugbotsim]
+                    [--params FILE.yaml] [--sensor ideal|accelerometer] [--loss P]
+                    [--lockstep] [--backend sim|bridge] [--no-record] [--domain ID]
+                    [--timeout S]
+  --strategy   information sharing: none (u-), positive (u+), soft (u^s)
+  --eta        soft-feedback eta (default 1000)
+  --fill       fraction of vibrating tiles, 0..1 (rounded to whole tiles)
+  --seed       trial seed (pattern, start poses, motor offsets, robot streams)
+  --robots     number of robots, 1..100
+  --rtf        sim real-time factor (default 20); ignored with --lockstep
+  --t-end      trial time limit, s of sim time (default 1200)
+  --out        output folder (created; must not hold a previous trial)
+  --preset     robot parameter preset (default paper)
+  --params     YAML of robot parameter overrides (flat names, docs/algorithm.md)
+  --sensor     sim accelerometer model: ideal (clean, tile under the centre) or accelerometer
+  --loss       broadcast drop probability applied by each receiving robot, 0..1 (default 0)
+  --lockstep   the sim waits for every robot each step instead of free-running
+  --backend    sim (default) or bridge (radio_bridge + virtual robots over a pty)
+  --no-record  do not record a bag
+  --domain     ROS_DOMAIN_ID (default: random in 1..101)
+  --timeout    wall-clock limit of the whole trial, s (default 1800)
+USAGE
+}
+
+die() { echo "run_trial: $*" >&2; exit 2; }
+is_num() { [[ "$1" =~ ^[0-9]*\.?[0-9]+([eE][-+]?[0-9]+)?$ ]]; }
+is_int() { [[ "$1" =~ ^[0-9]+$ ]]; }
+as_float() { case "$1" in *[.eE]*) echo "$1" ;; *) echo "$1.0" ;; esac; }  # ROS double params
+
+STRATEGY="" ETA=1000 FILL="" SEED="" ROBOTS="" RTF=20 T_END=1200 OUT="" PRESET=paper
+PARAMS="" SENSOR=ideal LOSS=0 LOCKSTEP=false BACKEND=sim RECORD=true DOMAIN="" TIMEOUT=1800
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --strategy) STRATEGY="${2:-}"; shift 2 ;;
+    --eta) ETA="${2:-}"; shift 2 ;;
+    --fill) FILL="${2:-}"; shift 2 ;;
+    --seed) SEED="${2:-}"; shift 2 ;;
+    --robots) ROBOTS="${2:-}"; shift 2 ;;
+    --rtf) RTF="${2:-}"; shift 2 ;;
+    --t-end) T_END="${2:-}"; shift 2 ;;
+    --out) OUT="${2:-}"; shift 2 ;;
+    --preset) PRESET="${2:-}"; shift 2 ;;
+    --params) PARAMS="${2:-}"; shift 2 ;;
+    --sensor) SENSOR="${2:-}"; shift 2 ;;
+    --loss) LOSS="${2:-}"; shift 2 ;;
+    --lockstep) LOCKSTEP=true; shift ;;
+    --backend) BACKEND="${2:-}"; shift 2 ;;
+    --no-record) RECORD=false; shift ;;
+    --domain) DOMAIN="${2:-}"; shift 2 ;;
+    --timeout) TIMEOUT="${2:-}"; shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) usage >&2; die "unknown argument '$1'" ;;
+  esac
+done
+
+case "$STRATEGY" in none|positive|soft) ;; *) die "--strategy '$STRATEGY' is not allowed: use none, positive or soft" ;; esac
+is_num "$ETA" || die "--eta '$ETA' is not a non-negative number"
+is_num "$FILL" && awk "BEGIN{exit !($FILL >= 0 && $FILL <= 1)}" || die "--fill '$FILL' is not allowed: give a number in [0, 1]"
+is_int "$SEED" || die "--seed '$SEED' is not allowed: give a non-negative integer"
+is_int "$ROBOTS" && [ "$ROBOTS" -ge 1 ] && [ "$ROBOTS" -le 100 ] || die "--robots '$ROBOTS' is not allowed: give an integer in [1, 100]"
+is_num "$RTF" && awk "BEGIN{exit !($RTF > 0)}" || die "--rtf '$RTF' is not allowed: give a number > 0"
+is_num "$T_END" && awk "BEGIN{exit !($T_END > 0)}" || die "--t-end '$T_END' is not allowed: give a number > 0"
+is_num "$LOSS" && awk "BEGIN{exit !($LOSS >= 0 && $LOSS <= 1)}" || die "--loss '$LOSS' is not allowed: give a number in [0, 1]"
+case "$PRESET" in paper|rugbotsim) ;; *) die "--preset '$PRESET' is not allowed: use paper or rugbotsim" ;; esac
+case "$SENSOR" in ideal|accelerometer) ;; *) die "--sensor '$SENSOR' is not allowed: use ideal or accelerometer" ;; esac
+case "$BACKEND" in sim|bridge) ;; *) die "--backend '$BACKEND' is not allowed: use sim or bridge" ;; esac
+is_int "$TIMEOUT" || die "--timeout '$TIMEOUT' is not allowed: give whole seconds"
+[ -n "$OUT" ] || die "--out DIR is required"
+[ -z "$PARAMS" ] || [ -f "$PARAMS" ] || die "--params '$PARAMS': no such file"
+if [ -e "$OUT/result.json" ] || [ -e "$OUT/bag" ]; then die "--out '$OUT' already holds a trial: choose a new folder"; fi
+mkdir -p "$OUT/logs" || die "cannot create '$OUT'"
+OUT=$(cd "$OUT" && pwd)
+
+if [ ! -f "$ROOT/install/setup.bash" ]; then SETUP_QUIET=1 bash "$ROOT/scripts/setup.sh" || exit 2; fi
+# shellcheck disable=SC1091
+source "$ROOT/scripts/env.sh"
+export ROS_DOMAIN_ID="${DOMAIN:-$(( 1 + RANDOM % 101 ))}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export SWARM_DIE_WITH_PARENT=1   # nodes exit if this script dies without stopping them
+export PYTHONUNBUFFERED=1
+
+# one parameter file for every node (STYLE.md 11)
+ROBOT_IDS=$(seq -s, 1 "$ROBOTS")
+PARAM_FILE="$OUT/params.yaml"
+{
+  echo "# parameters of this trial, for every node: ros2 run <pkg> <exe> --ros-args --params-file $PARAM_FILE"
+  echo "/**:"
+  echo "  ros__parameters:"
+  echo "    use_sim_time: true"
+  echo "    preset: $PRESET"
+  echo "    strategy: $STRATEGY"
+  echo "    eta: $(as_float "$ETA")"
+  echo "    seed: $SEED"
+  echo "    n_robots: $ROBOTS"
+  echo "    fill: $(as_float "$FILL")"
+  echo "    t_end: $(as_float "$T_END")"
+  echo "    drop_prob: $(as_float "$LOSS")"
+  if [ -n "$PARAMS" ]; then
+    python - "$PARAMS" <<'PY'
+import sys
+import yaml
+from swarm_robot.core.params import config_from_dict
+data = yaml.safe_load(open(sys.argv[1])) or {}
+data.pop('preset', None)
+config_from_dict(data)  # validates names and values: a bad file stops the trial here
+for key, value in data.items():
+    print(f'    {key}: {yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()}')
+PY
+  fi
+} > "$PARAM_FILE" || die "invalid --params file '$PARAMS'"
+
+declare -A PID NAME_OF
+ORDER=()
+start() {  # start NAME cmd...
+  local name=$1; shift
+  "$@" > "$OUT/logs/$name.log" 2>&1 &
+  PID[$name]=$!
+  NAME_OF[$!]=$name
+  ORDER+=("$name")
+}
+stop_all() {
+  local name pid
+  # the recorder last, so it sees everything the others published
+  for name in "${ORDER[@]}"; do
+    [ "$name" = recorder ] && continue
+    pid=${PID[$name]}; kill -INT "$pid" 2>/dev/null
+  done
+  wait_gone 10 "${ORDER[@]}"
+  if [ -n "${PID[recorder]:-}" ]; then kill -INT "${PID[recorder]}" 2>/dev/null; wait_gone 15 recorder; fi
+  for name in "${ORDER[@]}"; do kill -TERM "${PID[$name]}" 2>/dev/null; done
+  wait_gone 3 "${ORDER[@]}"
+  for name in "${ORDER[@]}"; do kill -KILL "${PID[$name]}" 2>/dev/null; done
+  for name in "${ORDER[@]}"; do wait "${PID[$name]}" 2>/dev/null; done
+}
+wait_gone() {  # wait_gone SECONDS names...
+  local limit=$1; shift
+  local end=$(( $(date +%s%N) + limit * 1000000000 )) name alive
+  while [ "$(date +%s%N)" -lt "$end" ]; do
+    alive=0
+    for name in "$@"; do kill -0 "${PID[$name]}" 2>/dev/null && alive=1; done
+    [ "$alive" = 0 ] && return 0
+    sleep 0.1
+  done
+}
+tail_log() { echo "--- last lines of $OUT/logs/$1.log:" >&2; tail -n 15 "$OUT/logs/$1.log" >&2; }
+trap 'stop_all' EXIT
+trap 'echo "run_trial: interrupted" >&2; exit 130' INT TERM
+
+RA=(--ros-args --params-file "$PARAM_FILE")
+if [ "$RECORD" = true ]; then
+  start recorder ros2 bag record -a -o "$OUT/bag" --use-sim-time
+fi
+start trial_monitor ros2 run swarm_analysis trial_monitor "${RA[@]}" \
+  -p "robot_ids:=[$ROBOT_IDS]" -p "output:=$OUT/result.json" -p "trial_id:=$(basename "$OUT")" \
+  -p "parameters_file:=$PARAM_FILE"
+for i in $(seq 1 "$ROBOTS"); do
+  start "robot_$i" ros2 run swarm_robot robot_node "${RA[@]}" -p "robot_id:=$i" -r "__ns:=/robot_$i" -r "__node:=robot_node"
+done
+if [ "$BACKEND" = sim ]; then
+  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR"
+else
+  start virtual_swarm ros2 run swarm_sim virtual_swarm "${RA[@]}" -p "pty_link:=$OUT/gateway.pty" -p "rtf:=$(as_float "$RTF")" -p "sensor:=$SENSOR"
+  start radio_bridge ros2 run swarm_sim radio_bridge "${RA[@]}" -p "port:=$OUT/gateway.pty" -p "publish_clock:=true"
+fi
+
+deadline=$(( $(date +%s) + TIMEOUT ))
+died=()
+while :; do
+  if ! kill -0 "${PID[trial_monitor]}" 2>/dev/null; then break; fi
+  for name in "${ORDER[@]}"; do
+    [ "$name" = trial_monitor ] && continue
+    if ! kill -0 "${PID[$name]}" 2>/dev/null && [[ ! " ${died[*]} " =~ " $name " ]]; then
+      died+=("$name")
+      echo "run_trial: node '$name' died during the trial" >&2
+      tail_log "$name"
+      case "$name" in robot_*) ;; *) echo "run_trial: stopping the trial" >&2; exit 1 ;; esac
+    fi
+  done
+  if [ "$(date +%s)" -ge "$deadline" ]; then
+    echo "run_trial: the trial did not end within --timeout $TIMEOUT s" >&2; exit 1
+  fi
+  sleep 0.2
+done
+wait "${PID[trial_monitor]}"; monitor_rc=$?
+stop_all; trap - EXIT
+
+if [ -f "$OUT/result.json" ]; then cat "$OUT/result.json"; else
+  echo "run_trial: trial_monitor wrote no result (exit $monitor_rc)" >&2; tail_log trial_monitor; exit 1
+fi
+if [ ${#died[@]} -gt 0 ]; then
+  echo "run_trial: the trial ended without ${died[*]} (see $OUT/logs/): result marks them lost" >&2
+  exit 1
+fi
+if [ "$monitor_rc" -ne 0 ]; then echo "run_trial: trial_monitor exited $monitor_rc" >&2; tail_log trial_monitor; exit 1; fi
+exit 0

@@ -1,0 +1,295 @@
+"""trial_monitor: watch the robots' states, end the trial, publish and write its result.
+
+The trial ends when every robot that is still alive has a decision (``all_decided``), when sim
+time reaches ``t_end`` (``t_end``), or when /clock stops advancing for ``stall_timeout_s`` of
+wall time (``stalled``). A robot whose state stops arriving for ``lost_timeout_s`` of wall time
+while the clock runs is reported as lost; it counts as undecided. Decision time and accuracy
+come from ``swarm_robot.core.metrics.trial_metrics``, the function the batch engine uses.
+
+Subscriptions:
+    /robot_<id>/state (swarm_msgs/RobotState, reliable): one per id in ``robot_ids``.
+    /arena (swarm_msgs/Arena, transient-local): the true fill ratio f* and the seed.
+    /clock (rosgraph_msgs/Clock): sim time (``use_sim_time`` is on by default).
+Publications:
+    /trial/result (swarm_msgs/TrialResult, reliable, transient-local): once, at the end.
+Parameters (all read-only):
+    robot_ids (int[], default [1, 2, 3, 4, 5]): the robots of the trial, 1..65535.
+    t_end (double, default 1200.0): trial time limit, s of sim time, (0, 1e6].
+    lost_timeout_s (double, default 5.0): wall s without a state before a robot is lost.
+    stall_timeout_s (double, default 20.0): wall s without /clock progress before giving up.
+    output (string, default ''): path of result.json to write ('' = do not write).
+    trial_id (string, default ''), strategy (string, default 'soft'), eta (double, default
+        1000.0), seed (int, default 0): copied into the result.
+    parameters_file (string, default ''): the trial's parameter file; its text goes into the
+        result's parameters_yaml.
+Exit status: 0 when the trial ended normally, 1 when robots were lost, 3 when it stalled.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from swarm_msgs.msg import Arena, RobotState, TrialResult
+from swarm_robot import qos
+from swarm_robot.core.metrics import trial_metrics
+
+EXIT_OK, EXIT_LOST, EXIT_STALLED = 0, 1, 3
+
+
+def _stamp_s(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class TrialMonitor(Node):
+
+    def __init__(self, **kwargs):
+        kwargs.setdefault('parameter_overrides', [])
+        if not any(p.name == 'use_sim_time' for p in kwargs['parameter_overrides']):
+            kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=True))
+        super().__init__('trial_monitor', **kwargs)
+        P = ParameterType
+        ro = dict(read_only=True)
+        self.declare_parameter('robot_ids', [1, 2, 3, 4, 5], ParameterDescriptor(
+            description='robot ids of the trial', type=P.PARAMETER_INTEGER_ARRAY,
+            integer_range=[IntegerRange(from_value=1, to_value=65535, step=1)], **ro))
+        self.declare_parameter('t_end', 1200.0, ParameterDescriptor(
+            description='trial time limit, s (sim time)', type=P.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=1e6)], **ro))
+        self.declare_parameter('lost_timeout_s', 5.0, ParameterDescriptor(
+            description='wall s without a state before a robot is lost',
+            type=P.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)], **ro))
+        self.declare_parameter('stall_timeout_s', 20.0, ParameterDescriptor(
+            description='wall s without clock progress before giving up',
+            type=P.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)], **ro))
+        for name, default, desc in (
+                ('output', '', 'path of result.json to write'),
+                ('trial_id', '', 'trial id copied into the result'),
+                ('strategy', 'soft', 'strategy copied into the result'),
+                ('parameters_file', '', 'parameter file whose text goes into the result')):
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=desc, type=P.PARAMETER_STRING, **ro))
+        self.declare_parameter('eta', 1000.0, ParameterDescriptor(
+            description='eta copied into the result', type=P.PARAMETER_DOUBLE, **ro))
+        self.declare_parameter('seed', 0, ParameterDescriptor(
+            description='seed copied into the result', type=P.PARAMETER_INTEGER, **ro))
+        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.robot_ids = [int(i) for i in g('robot_ids')]
+        if len(set(self.robot_ids)) != len(self.robot_ids) or not self.robot_ids:
+            raise ValueError(f'robot_ids={self.robot_ids} is not allowed: give distinct ids')
+        self.t_end = float(g('t_end'))
+        self.lost_timeout_s = float(g('lost_timeout_s'))
+        self.stall_timeout_s = float(g('stall_timeout_s'))
+        self.output = g('output')
+
+        self.states: dict[int, RobotState] = {}
+        self.last_heard: dict[int, float] = {}
+        self.lost: set[int] = set()
+        self.fill: float | None = None
+        self.arena_seed = 0
+        self.result: TrialResult | None = None
+        self.exit_code = EXIT_OK
+        self.malformed = 0
+        self._start_wall = time.monotonic()
+        self._last_clock = (-1.0, time.monotonic())
+
+        self.result_pub = self.create_publisher(TrialResult, '/trial/result', qos.LATCHED)
+        self.create_subscription(Arena, '/arena', self._on_arena, qos.LATCHED)
+        for rid in self.robot_ids:
+            self.create_subscription(RobotState, f'/robot_{rid}/state',
+                                     lambda msg, rid=rid: self._on_state(rid, msg), qos.STATE)
+        # a wall-clock timer: it must run when sim time stops, too
+        from rclpy.clock import Clock, ClockType
+        self.create_timer(0.05, self._check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # callbacks -----------------------------------------------------------------------------
+
+    def _on_arena(self, msg: Arena):
+        self.fill = float(msg.fill)
+        self.arena_seed = int(msg.seed)
+
+    def _on_state(self, rid: int, msg: RobotState):
+        if msg.robot_id != rid:
+            self.malformed += 1
+            self.get_logger().warning(
+                f'/robot_{rid}/state carries robot_id={msg.robot_id}: ignored')
+            return
+        self.states[rid] = msg
+        self.last_heard[rid] = time.monotonic()
+        if rid in self.lost:
+            self.get_logger().warning(f'robot {rid} is heard again after being lost')
+            self.lost.discard(rid)
+
+    def sim_now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _check(self):
+        if self.result is not None:
+            return
+        wall = time.monotonic()
+        now = self.sim_now()
+        if now != self._last_clock[0]:
+            self._last_clock = (now, wall)
+        for rid in self.robot_ids:
+            heard = self.last_heard.get(rid, self._start_wall)
+            if rid not in self.lost and wall - heard > self.lost_timeout_s and now > 0:
+                self.lost.add(rid)
+                self.get_logger().error(
+                    f'robot {rid} lost: no state for {wall - heard:.1f} s of wall time')
+        alive = [r for r in self.robot_ids if r not in self.lost]
+        if self.fill is None:
+            if wall - self._start_wall > self.stall_timeout_s:
+                self.get_logger().error('no /arena received: cannot score the trial')
+                self._finish('stalled', now)
+            return
+        if alive and all(r in self.states and self.states[r].decision != -1 for r in alive):
+            self._finish('all_decided', now)
+        elif now >= self.t_end:
+            self._finish('t_end', now)
+        elif not alive and self.states:
+            self._finish('robots_lost', now)
+        elif wall - self._last_clock[1] > self.stall_timeout_s:
+            self.get_logger().error(f'/clock has not advanced for {self.stall_timeout_s} s')
+            self._finish('stalled', now)
+
+    # the end -------------------------------------------------------------------------------
+
+    def _finish(self, reason: str, now: float):
+        ids = self.robot_ids
+        dec = np.array([self._state_field(r, 'decision', -1) for r in ids], dtype=np.int8)
+        dtime = np.array([self._state_field(r, 'decision_time', math.nan) for r in ids])
+        p_dec = np.array([self._state_field(r, 'belief_at_decision', math.nan) for r in ids])
+        p_now = np.array([self._state_field(r, 'belief', 0.5) for r in ids])
+        for i, r in enumerate(ids):
+            if r in self.lost:
+                dec[i], dtime[i], p_dec[i] = -1, math.nan, math.nan
+        p_used = np.where(dec >= 0, p_dec, p_now)
+        fill = self.fill if self.fill is not None else math.nan
+        m = trial_metrics(dec, dtime, p_used, fill, self.t_end) if self.fill is not None else {
+            'decision_time': self.t_end, 'accuracy': math.nan, 'all_decided': False}
+        if self.lost and reason == 'all_decided':
+            reason = 'robots_lost'
+        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        res = TrialResult()
+        res.header.stamp = self.get_clock().now().to_msg()
+        res.trial_id = g('trial_id')
+        res.strategy = g('strategy')
+        res.eta = float(g('eta'))
+        res.fill = float(fill)
+        res.seed = int(g('seed'))
+        res.t_end = self.t_end
+        res.end_reason = reason
+        res.decision_time = float(m['decision_time'])
+        res.accuracy = float(m['accuracy'])
+        res.all_decided = bool(m['all_decided']) and not self.lost
+        res.robot_ids = ids
+        res.decisions = [int(d) for d in dec]
+        res.decision_times = [float(t) for t in dtime]
+        res.beliefs = [float(p) for p in p_used]
+        res.lost_robots = sorted(self.lost)
+        res.parameters_yaml = self._parameters_text()
+        self.result = res
+        self.result_pub.publish(res)
+        self.exit_code = EXIT_STALLED if reason == 'stalled' else (
+            EXIT_LOST if self.lost else EXIT_OK)
+        self.get_logger().info(
+            f'trial over ({reason}) at t={now:.2f} s: decision time {res.decision_time:.2f} s, '
+            f'accuracy {res.accuracy:.4f}, decisions {res.decisions}, lost {res.lost_robots}')
+        if self.output:
+            self.write_json(self.output, now)
+
+    def _parameters_text(self) -> str:
+        path = self.get_parameter('parameters_file').value
+        if not path:
+            return ''
+        try:
+            with open(path, encoding='utf-8') as fh:
+                return fh.read()
+        except OSError as exc:
+            self.get_logger().warning(f'cannot read parameters_file {path}: {exc}')
+            return ''
+
+    def _state_field(self, rid, field, default):
+        st = self.states.get(rid)
+        return getattr(st, field) if st is not None else default
+
+    def result_dict(self, now: float) -> dict:
+        res = self.result
+
+        def num(x):
+            return None if isinstance(x, float) and math.isnan(x) else x
+
+        robots = []
+        for i, rid in enumerate(res.robot_ids):
+            st = self.states.get(rid)
+            robots.append({
+                'robot_id': rid, 'decision': res.decisions[i],
+                'decision_time': num(res.decision_times[i]), 'belief': num(res.beliefs[i]),
+                'lost': rid in self.lost,
+                'alpha': st.alpha if st else None, 'beta': st.beta if st else None,
+                'own_observations': st.own_observations if st else 0,
+                'decision_changes': st.decision_changes if st else 0,
+                'msgs_sent': st.msgs_sent if st else 0,
+                'msgs_received': st.msgs_received if st else 0,
+                'msgs_dropped': st.msgs_dropped if st else 0,
+                'msgs_duplicate': st.msgs_duplicate if st else 0,
+                'malformed_inputs': st.malformed_inputs if st else 0,
+            })
+        return {
+            'trial_id': res.trial_id, 'strategy': res.strategy, 'eta': res.eta,
+            'fill': num(res.fill), 'seed': res.seed, 't_end': res.t_end,
+            'end_reason': res.end_reason, 'end_time': now,
+            'decision_time': num(res.decision_time), 'accuracy': num(res.accuracy),
+            'all_decided': res.all_decided, 'lost_robots': list(res.lost_robots),
+            'robots': robots, 'wall_s': time.monotonic() - self._start_wall,
+        }
+
+    def write_json(self, path: str, now: float):
+        tmp = f'{path}.tmp'
+        with open(tmp, 'w') as f:
+            json.dump(self.result_dict(now), f, indent=2)
+            f.write('\n')
+        os.replace(tmp, path)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    code = EXIT_OK
+    try:
+        node = TrialMonitor()
+        while rclpy.ok() and node.result is None:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        if node.result is not None:
+            # let the latched result reach late subscribers (recorder) before leaving
+            end = time.monotonic() + 0.5
+            while rclpy.ok() and time.monotonic() < end:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            code = node.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:
+        print(f'trial_monitor: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

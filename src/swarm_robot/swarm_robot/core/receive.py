@@ -1,0 +1,210 @@
+"""Receiving messages: duplicate filter by per-sender sequence number, bounded FIFO, counting.
+
+- ``SeqFilter``: a message whose (sender, sequence number) a receiver has already accepted is a
+  duplicate: counted, not used. Out-of-order delivery inside a sliding window is accepted;
+  a message older than the window is rejected as stale (it cannot be told from a duplicate).
+- ``RxQueue``: receive policy ``fifo3``: a bounded queue per row (the nRF24 RX FIFO holds 3
+  packets); a message arriving at a full queue is dropped and counted; the robot reads one
+  message per cycle with ``pop``.
+- ``count_messages``: the per-row (ones, total) that ``brain.integrate`` takes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .rng import occurrence_rank
+
+
+def _idx(a, name: str) -> np.ndarray:
+    a = np.asarray(a)
+    if a.dtype == bool:
+        raise ValueError(f'{name} must be an index array, not a mask')
+    return a.astype(np.int64, copy=False).reshape(-1)
+
+
+def _is_unique(a: np.ndarray) -> bool:
+    return a.size < 2 or np.unique(a).size == a.size
+
+
+def count_messages(rows, values, n: int | None = None):
+    """Sum messages per receiving row: returns (unique rows, ones, total), rows sorted."""
+    rows = _idx(rows, 'rows')
+    values = np.asarray(values, dtype=np.int64).reshape(-1)
+    if values.shape != rows.shape:
+        raise ValueError(f'values has shape {values.shape}, rows {rows.shape}')
+    if rows.size == 0:
+        e = np.zeros(0, dtype=np.int64)
+        return e, e.copy(), e.copy()
+    uniq, inv = np.unique(rows, return_inverse=True)
+    total = np.bincount(inv, minlength=uniq.size)
+    ones = np.bincount(inv, weights=values, minlength=uniq.size).astype(np.int64)
+    if n is not None and uniq[-1] >= n:
+        raise ValueError(f'row {uniq[-1]} is out of range for {n} rows')
+    return uniq, ones, total
+
+
+class SeqFilter:
+    """Per-(receiver, sender) duplicate filter on sequence numbers.
+
+    Args:
+        n_receivers: rows that receive.
+        n_senders: sender ids are 0 .. n_senders - 1.
+        window: how far back (in sequence numbers) out-of-order messages are still accepted,
+            1..64.
+        modulus: if the protocol's sequence number wraps (e.g. 256 for one byte), its modulus;
+            distances are then taken modulo it (serial-number arithmetic). ``window`` must be
+            at most modulus / 2. None: sequence numbers are unbounded integers.
+
+    Attributes ``n_accepted``, ``n_duplicates``, ``n_stale`` count per receiver.
+    """
+
+    def __init__(self, n_receivers: int, n_senders: int, window: int = 64,
+                 modulus: int | None = None):
+        if n_receivers < 0 or n_senders < 1:
+            raise ValueError(f'n_receivers={n_receivers}, n_senders={n_senders}: must be '
+                             '>= 0 and >= 1')
+        if not 1 <= window <= 64:
+            raise ValueError(f'window={window} is out of range: must be in [1, 64]')
+        if modulus is not None and not (modulus >= 2 and window <= modulus // 2):
+            raise ValueError(f'modulus={modulus} is out of range: must be >= 2 * window '
+                             f'(window={window})')
+        self.n_receivers = int(n_receivers)
+        self.n_senders = int(n_senders)
+        self.window = int(window)
+        self.modulus = None if modulus is None else int(modulus)
+        self._last = np.zeros((n_receivers, n_senders), dtype=np.int64)
+        self._bits = np.zeros((n_receivers, n_senders), dtype=np.uint64)
+        self._seen = np.zeros((n_receivers, n_senders), dtype=bool)
+        self.n_accepted = np.zeros(n_receivers, dtype=np.int64)
+        self.n_duplicates = np.zeros(n_receivers, dtype=np.int64)
+        self.n_stale = np.zeros(n_receivers, dtype=np.int64)
+
+    def accept(self, receiver_rows, sender_ids, seqs) -> np.ndarray:
+        """True for each message to use; duplicates and stale messages give False.
+
+        Messages are taken in the order given; the same (receiver, sender) may appear several
+        times in one call (a second copy of a sequence number in the same call is a duplicate).
+        """
+        r = _idx(receiver_rows, 'receiver_rows')
+        s = _idx(sender_ids, 'sender_ids')
+        q = _idx(seqs, 'seqs')
+        if not (r.shape == s.shape == q.shape):
+            raise ValueError('receiver_rows, sender_ids and seqs must have the same length')
+        if r.size == 0:
+            return np.zeros(0, dtype=bool)
+        if s.min() < 0 or s.max() >= self.n_senders:
+            raise ValueError(f'sender id out of range [0, {self.n_senders - 1}]')
+        if r.min() < 0 or r.max() >= self.n_receivers:
+            raise ValueError(f'receiver row out of range [0, {self.n_receivers - 1}]')
+        if self.modulus is not None:
+            q = q % self.modulus
+        key = r * self.n_senders + s
+        if _is_unique(key):
+            return self._accept_unique(r, s, q)
+        rank = occurrence_rank(key)
+        out = np.empty(r.size, dtype=bool)
+        for level in range(int(rank.max()) + 1):
+            sel = rank == level
+            out[sel] = self._accept_unique(r[sel], s[sel], q[sel])
+        return out
+
+    def _accept_unique(self, r, s, q) -> np.ndarray:
+        seen = self._seen[r, s]
+        last = self._last[r, s]
+        bits = self._bits[r, s]
+        d = q - last                       # > 0: newer than any accepted so far
+        if self.modulus is not None:
+            m = self.modulus
+            d = (d + m // 2) % m - m // 2
+        newer = ~seen | (d > 0)
+        back = np.where(newer, 0, -d)      # how far behind the newest accepted
+        in_window = back < self.window
+        bit = np.left_shift(np.uint64(1), np.minimum(back, 63).astype(np.uint64))
+        old_seen = (bits & bit) != 0
+        dup = ~newer & in_window & old_seen
+        stale = ~newer & ~in_window
+        ok = ~dup & ~stale
+        # update the newest and the bitmap of the rows that accepted something
+        shift = np.where(seen, d, 64)
+        big = shift >= 64
+        shifted = np.left_shift(bits, np.minimum(np.maximum(shift, 0), 63).astype(np.uint64))
+        new_bits = np.where(newer, np.where(big, np.uint64(1), shifted | np.uint64(1)),
+                            bits | np.where(ok, bit, np.uint64(0)))
+        self._bits[r, s] = new_bits
+        self._last[r, s] = np.where(newer, q, last)
+        self._seen[r, s] = True
+        np.add.at(self.n_accepted, r[ok], 1)
+        if dup.any():
+            np.add.at(self.n_duplicates, r[dup], 1)
+        if stale.any():
+            np.add.at(self.n_stale, r[stale], 1)
+        return ok
+
+
+class RxQueue:
+    """Bounded FIFO of received message values per row (receive policy fifo3).
+
+    ``push`` appends in order and drops what does not fit (counted in ``n_dropped``); ``pop``
+    takes the oldest message of each given row.
+    """
+
+    def __init__(self, n: int, depth: int = 3):
+        if depth < 1:
+            raise ValueError(f'depth={depth} is out of range: must be >= 1')
+        self.n = int(n)
+        self.depth = int(depth)
+        self._buf = np.zeros((self.n, self.depth), dtype=np.int8)
+        self._head = np.zeros(self.n, dtype=np.int64)
+        self.count = np.zeros(self.n, dtype=np.int64)
+        self.n_pushed = np.zeros(self.n, dtype=np.int64)
+        self.n_dropped = np.zeros(self.n, dtype=np.int64)
+        self.n_popped = np.zeros(self.n, dtype=np.int64)
+
+    def push(self, rows, values) -> np.ndarray:
+        """Append ``values[i]`` to the queue of ``rows[i]`` in order; return the dropped mask.
+
+        A row may appear several times: its messages queue in order of appearance.
+        """
+        rows = _idx(rows, 'rows')
+        values = np.asarray(values, dtype=np.int8).reshape(-1)
+        if values.shape != rows.shape:
+            raise ValueError(f'values has shape {values.shape}, rows {rows.shape}')
+        if rows.size == 0:
+            return np.zeros(0, dtype=bool)
+        rank = np.zeros(rows.size, dtype=np.int64) if _is_unique(rows) else occurrence_rank(rows)
+        slot = self.count[rows] + rank
+        ok = slot < self.depth
+        ro = rows[ok]
+        self._buf[ro, (self._head[ro] + slot[ok]) % self.depth] = values[ok]
+        np.add.at(self.count, ro, 1)
+        np.add.at(self.n_pushed, rows, 1)
+        dropped = ~ok
+        if dropped.any():
+            np.add.at(self.n_dropped, rows[dropped], 1)
+        return dropped
+
+    def pop(self, rows):
+        """Take the oldest message of each row (rows must not repeat).
+
+        Returns ``(got, values)``: ``got`` (bool) is False for an empty queue, where ``values``
+        holds 0.
+        """
+        rows = _idx(rows, 'rows')
+        if not _is_unique(rows):
+            raise ValueError('pop reads one message per row and cycle: rows must not repeat')
+        got = self.count[rows] > 0
+        values = np.zeros(rows.size, dtype=np.int8)
+        r = rows[got]
+        h = self._head[r]
+        values[got] = self._buf[r, h]
+        self._head[r] = (h + 1) % self.depth
+        self.count[r] -= 1
+        self.n_popped[r] += 1
+        return got, values
+
+    def clear(self, rows=None) -> None:
+        """Empty the queues of ``rows`` (None = all)."""
+        rows = np.arange(self.n) if rows is None else _idx(rows, 'rows')
+        self.count[rows] = 0
+        self._head[rows] = 0

@@ -1,0 +1,530 @@
+"""Sensor models: what a robot observes when it samples the floor.
+
+Three models, picked by name from ``SENSOR_MODELS`` (an explicit registry, STYLE.md 5):
+
+``ideal``
+    The paper's simulation: the observation is the type of the tile under the robot's centre,
+    noise-free. No energy exists (``energy`` is NaN) and no random number is drawn.
+``gamma``
+    The authors' released simulator (PAPER.md, "Where the authors' released code differs"): the
+    energy E is drawn from a gamma distribution fitted per tile type (tile under the centre) and
+    thresholded at ``theta_e = 1.33``. One uniform per row per call.
+``accelerometer``
+    A synthesised 350 Hz accelerometer stream over the 500 ms window, fed through the robot's
+    own high-pass + RMS + theta_E (``swarm_robot.core.vibration``). Gravity on z, the tile's
+    vibration (a sinusoid at ``motor_hz`` with a log-normal amplitude per window), a background
+    vibration present everywhere (the frame carries the motors' shaking to every tile), and
+    white sensor noise. The robot touches the floor at four contact points (the corners of its
+    footprint, turned by its heading, shifted by a Gaussian position error); the tile vibration
+    it feels is the mean over the contacts of the tiles' amplitudes, so near an edge between a
+    vibrating and a still tile the energy is intermediate and the observation ambiguous, as on
+    the real arena. Constants fitted to the real runs live in ``accel_model.yaml`` (written by
+    ``benchmarks/fit_accel_model.py``; see docs/sensor-model.md).
+
+Every model has ``observe(xy, heading, patterns, trial_of_row, streams, rows) -> (obs, energy)``
+(docs/dev/core-api.md), vectorised over the ``k`` rows given:
+
+- ``xy`` (k, 2) metres, ``heading`` (k,) rad, in arena coordinates (origin at a corner).
+- ``patterns``: the vibrating tiles, indexed ``[row, col]`` with row = tiles - 1 - floor(y / tile)
+  (the world.txt convention), one grid ``(n, n)`` or one per trial ``(T, n, n)``, or flat
+  ``(n*n,)`` / ``(T, n*n)`` (flat index row * n + col). Bool, or float >= 0: a float is the
+  tile's vibration amplitude relative to the nominal one (0 = still), so a caller may give
+  tiles unequal strength; ``ideal`` and ``gamma`` treat any value > 0 as vibrating.
+- ``trial_of_row``: the trial (index into ``patterns``) of each row given, shape ``(k,)``; an
+  array over all rows of ``streams`` (shape ``(streams.n,)``, indexed with ``rows``) is accepted
+  when ``streams.n != k``; None when ``patterns`` is one grid.
+- ``streams``: ``swarm_robot.core.rng.Streams``; every random draw comes from the rows given.
+- ``rows``: index array or bool mask over ``streams`` rows.
+- Returns ``obs`` int8 (k,) and ``energy`` float64 (k,) (m/s^2 RMS, the unit of the real data).
+
+The raw samples for the ROS sim node (which publishes them; the robot node filters them itself)
+come from ``AccelStream`` (continuous chunks) or ``synth_window`` (one window at a pose).
+
+Arena geometry comes from ``swarm_sim.core.arena`` (``ArenaParams``, ``tile_index``): tile 0.2 m,
+5 x 5, row = 4 - floor(y / 0.2) by default; pass ``arena=ArenaParams(...)`` for another one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+from scipy.special import gammaincinv, ndtri
+import yaml
+
+from swarm_robot.core.params import SensingParams
+from swarm_robot.core.rng import Streams
+from swarm_robot.core.vibration import magnitude, observation, rms_energy
+from swarm_sim.core.arena import ArenaParams, tile_index
+
+ACCEL_MODEL_YAML = Path(__file__).with_name('accel_model.yaml')
+STANDARD_GRAVITY = 9.80665
+# uniforms drawn per row before the noise samples of one window: z_v, z_b, pos_x, pos_y, phase
+N_WINDOW_HEAD_DRAWS = 5
+_TINY = 2.0 ** -54
+
+
+def _check_range(name: str, value: float, lo: float, hi: float) -> None:
+    if not (lo <= value <= hi):  # also rejects NaN
+        raise ValueError(f'{name}={value!r} is out of range: must be in [{lo}, {hi}]')
+
+
+# ---------------------------------------------------------------------------------------------
+# arena geometry
+
+
+def _dims(arena: ArenaParams | None) -> tuple[float, int]:
+    """(tile edge length in m, tiles per side) of ``arena`` (None = 1 m, 5 x 5)."""
+    arena = ArenaParams() if arena is None else arena
+    return float(arena.tile_m), int(arena.tiles_per_side)
+
+
+def tile_of(x, y, arena: ArenaParams | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Tile ``(col, row)`` of points (``arena.tile_index``; row counted from the largest y)."""
+    return tile_index(x, y, ArenaParams() if arena is None else arena)
+
+
+def pattern_grid(patterns, n: int) -> np.ndarray:
+    """Patterns as a float array ``(T, n, n)`` indexed ``[trial, row, col]`` (see module doc)."""
+    p = np.asarray(patterns)
+    if p.dtype == bool:
+        p = p.astype(float)
+    else:
+        p = p.astype(float, copy=False)
+    if p.shape == (n, n):
+        p = p[None]
+    elif p.shape == (n * n,):
+        p = p.reshape(1, n, n)
+    elif p.ndim == 2 and p.shape[1] == n * n:
+        p = p.reshape(-1, n, n)
+    elif not (p.ndim == 3 and p.shape[1:] == (n, n)):
+        raise ValueError(f'patterns of shape {p.shape} do not fit a {n} x {n} arena: '
+                         f'expected ({n}, {n}), (T, {n}, {n}), ({n * n},) or (T, {n * n})')
+    if np.any(~np.isfinite(p)) or np.any(p < 0):
+        raise ValueError('patterns must be finite and >= 0 (bool, or relative amplitude)')
+    return p
+
+
+def _row_index(rows, streams: Streams) -> np.ndarray:
+    rows = np.asarray(rows)
+    if rows.dtype == bool:
+        if rows.shape != (streams.n,):
+            raise ValueError(f'mask of shape {rows.shape} does not fit {streams.n} rows')
+        return np.flatnonzero(rows)
+    return rows.astype(np.int64, copy=False).reshape(-1)
+
+
+def _trials(trial_of_row, rows: np.ndarray, n_streams: int, n_patterns: int) -> np.ndarray:
+    k = rows.size
+    if trial_of_row is None:
+        if n_patterns != 1:
+            raise ValueError(f'trial_of_row is None but patterns hold {n_patterns} trials')
+        return np.zeros(k, dtype=np.int64)
+    t = np.asarray(trial_of_row, dtype=np.int64).reshape(-1)
+    if t.size != k:
+        if t.size != n_streams:
+            raise ValueError(f'trial_of_row has {t.size} entries: expected k={k} (one per row '
+                             f'given) or streams.n={n_streams} (one per stream row)')
+        t = t[rows]
+    if k and (t.min() < 0 or t.max() >= n_patterns):
+        raise ValueError(f'trial_of_row refers to trials outside [0, {n_patterns - 1}]')
+    return t
+
+
+def _check_pose(xy, heading, k: int) -> tuple[np.ndarray, np.ndarray]:
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    heading = np.asarray(heading, dtype=float).reshape(-1)
+    if xy.shape[0] != k or heading.shape[0] != k:
+        raise ValueError(f'xy {xy.shape} and heading {heading.shape} must have one entry per '
+                         f'row given ({k})')
+    return xy, heading
+
+
+def _uniform_block(streams: Streams, rows: np.ndarray, m: int) -> np.ndarray:
+    """``m`` consecutive uniforms of each row in ``rows``: array (k, m), column j = j-th draw."""
+    out = np.empty((rows.size, m))
+    for j in range(m):
+        out[:, j] = streams.uniform(rows)
+    return out
+
+
+def _normal(u: np.ndarray) -> np.ndarray:
+    """Standard normal by inverse transform of U[0, 1) (0 is nudged to stay finite)."""
+    return ndtri(np.clip(u, _TINY, 1.0 - _TINY))
+
+
+class SensorModel(Protocol):
+    """What every sensor model provides (see module docstring)."""
+
+    name: str
+
+    def observe(self, xy, heading, patterns, trial_of_row, streams: Streams,
+                rows) -> tuple[np.ndarray, np.ndarray]:
+        """Observation (int8) and energy (float) of each row given."""
+
+
+# ---------------------------------------------------------------------------------------------
+# ideal
+
+
+class IdealSensor:
+    """The tile under the robot's centre, noise-free; energy is NaN; no draws."""
+
+    name = 'ideal'
+
+    def __init__(self, arena: ArenaParams | None = None):
+        self.arena = arena
+
+    def observe(self, xy, heading, patterns, trial_of_row, streams: Streams, rows):
+        """Observation = 1 if the tile under the centre vibrates; energy NaN."""
+        rows = _row_index(rows, streams)
+        xy, heading = _check_pose(xy, heading, rows.size)
+        _, n = _dims(self.arena)
+        grid = pattern_grid(patterns, n)
+        trial = _trials(trial_of_row, rows, streams.n, grid.shape[0])
+        col, row = tile_of(xy[:, 0], xy[:, 1], self.arena)
+        obs = (grid[trial, row, col] > 0).astype(np.int8)
+        return obs, np.full(rows.size, np.nan)
+
+
+# ---------------------------------------------------------------------------------------------
+# gamma
+
+
+@dataclass(frozen=True)
+class GammaSensorParams:
+    """The authors' fitted energy distributions (scipy's shape/loc/scale) and threshold."""
+
+    theta_e: float = 1.33
+    shape_still: float = 2.52194
+    scale_still: float = 0.28754
+    loc_still: float = 0.13731
+    shape_vib: float = 5.33497
+    scale_vib: float = 0.5132
+    loc_vib: float = -0.2001
+
+    def __post_init__(self):
+        _check_range('theta_e', self.theta_e, 0.0, 1e3)
+        for name in ('shape_still', 'scale_still', 'shape_vib', 'scale_vib'):
+            _check_range(name, getattr(self, name), 1e-6, 1e3)
+        for name in ('loc_still', 'loc_vib'):
+            _check_range(name, getattr(self, name), -1e3, 1e3)
+
+
+class GammaSensor:
+    """E ~ Gamma(shape, loc, scale) of the tile type under the centre; O = E > theta_e.
+
+    One uniform per row per call, turned into E by the inverse CDF. The authors' vibrating-tile
+    fit has loc < 0, so E < 0 is possible (probability ~1e-4); kept as fitted.
+    """
+
+    name = 'gamma'
+
+    def __init__(self, params: GammaSensorParams | None = None, arena: ArenaParams | None = None):
+        self.params = GammaSensorParams() if params is None else params
+        self.arena = arena
+
+    def observe(self, xy, heading, patterns, trial_of_row, streams: Streams, rows):
+        """Energy drawn per tile type, thresholded at ``params.theta_e``."""
+        rows = _row_index(rows, streams)
+        xy, heading = _check_pose(xy, heading, rows.size)
+        _, n = _dims(self.arena)
+        grid = pattern_grid(patterns, n)
+        trial = _trials(trial_of_row, rows, streams.n, grid.shape[0])
+        col, row = tile_of(xy[:, 0], xy[:, 1], self.arena)
+        vib = grid[trial, row, col] > 0
+        u = np.clip(streams.uniform(rows), _TINY, 1.0 - _TINY)
+        p = self.params
+        shape = np.where(vib, p.shape_vib, p.shape_still)
+        scale = np.where(vib, p.scale_vib, p.scale_still)
+        loc = np.where(vib, p.loc_vib, p.loc_still)
+        energy = loc + scale * gammaincinv(shape, u)
+        return observation(energy, p.theta_e), energy
+
+
+# ---------------------------------------------------------------------------------------------
+# accelerometer
+
+
+@dataclass(frozen=True)
+class AccelModelParams:
+    """Constants of the synthetic accelerometer (units in the names; m/s^2 as the real data).
+
+    Amplitudes are medians of log-normal per-window draws: the tile vibration's amplitude is
+    ``vib_amp_mps2 * exp(vib_sigma_log * Z1) * w`` (w = mean over the contacts of the tiles'
+    relative amplitudes, 1 on a fully vibrating tile), the background's
+    ``bg_amp_mps2 * exp(bg_sigma_log * Z2)``; both are vertical sinusoids at ``motor_hz`` (with a
+    horizontal component ``horizontal_ratio`` times as large), their amplitudes add.
+    """
+
+    vib_amp_mps2: float = 4.0
+    vib_sigma_log: float = 0.55
+    bg_amp_mps2: float = 0.9
+    bg_sigma_log: float = 0.45
+    pos_sigma_m: float = 0.008
+    noise_mps2: float = 0.05
+    motor_hz: float = 200.0
+    horizontal_ratio: float = 0.25
+    contact_half_length_m: float = 0.0165
+    contact_half_width_m: float = 0.0125
+    gravity_mps2: float = STANDARD_GRAVITY
+    lsb_mps2: float = STANDARD_GRAVITY / 16384.0
+
+    def __post_init__(self):
+        for name, lo, hi in (('vib_amp_mps2', 0.0, 100.0), ('vib_sigma_log', 0.0, 3.0),
+                             ('bg_amp_mps2', 0.0, 100.0), ('bg_sigma_log', 0.0, 3.0),
+                             ('pos_sigma_m', 0.0, 0.1), ('noise_mps2', 0.0, 10.0),
+                             ('motor_hz', 0.1, 1e4), ('horizontal_ratio', 0.0, 2.0),
+                             ('contact_half_length_m', 0.0, 0.1),
+                             ('contact_half_width_m', 0.0, 0.1),
+                             ('gravity_mps2', 0.0, 20.0), ('lsb_mps2', 0.0, 1.0)):
+            _check_range(name, float(getattr(self, name)), lo, hi)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> 'AccelModelParams':
+        """From a flat dict; an unknown key raises ValueError naming it."""
+        allowed = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - allowed)
+        if unknown:
+            raise ValueError(f'unknown accelerometer model key(s) {unknown}: allowed are '
+                             f'{sorted(allowed)}')
+        return cls(**{k: float(v) for k, v in d.items()})
+
+    def to_dict(self) -> dict:
+        """Flat dict of all fields."""
+        return dataclasses.asdict(self)
+
+
+def load_accel_params(path: str | Path | None = None) -> AccelModelParams:
+    """Read the ``params:`` mapping of a model YAML (default: the fitted ``accel_model.yaml``).
+
+    Without that file (before the first fit) the dataclass defaults are returned.
+    """
+    p = ACCEL_MODEL_YAML if path is None else Path(path)
+    if path is None and not p.exists():
+        return AccelModelParams()
+    with open(p) as fh:
+        doc = yaml.safe_load(fh) or {}
+    if 'params' not in doc:
+        raise ValueError(f'{p}: no "params:" mapping')
+    return AccelModelParams.from_dict(doc['params'])
+
+
+@dataclass
+class WindowDraws:
+    """Standard variates of one window per row (made from uniforms, in this order per row).
+
+    ``z_vib``, ``z_bg`` (k,) N(0, 1); ``z_pos`` (k, 2) N(0, 1); ``phase`` (k,) U[0, 2 pi);
+    ``noise`` (k, m, 3) N(0, 1), sample-major (sample j: x, y, z).
+    """
+
+    z_vib: np.ndarray
+    z_bg: np.ndarray
+    z_pos: np.ndarray
+    phase: np.ndarray
+    noise: np.ndarray
+
+    @classmethod
+    def from_uniforms(cls, u: np.ndarray, m: int) -> 'WindowDraws':
+        """From a block (k, 5 + 3 m) of uniforms (see ``N_WINDOW_HEAD_DRAWS``)."""
+        u = np.asarray(u, dtype=float)
+        if u.ndim != 2 or u.shape[1] != N_WINDOW_HEAD_DRAWS + 3 * m:
+            raise ValueError(f'uniform block of shape {u.shape}: expected (k, '
+                             f'{N_WINDOW_HEAD_DRAWS + 3 * m})')
+        z = _normal(u[:, :4])
+        return cls(z_vib=z[:, 0], z_bg=z[:, 1], z_pos=z[:, 2:4],
+                   phase=2.0 * np.pi * u[:, 4],
+                   noise=_normal(u[:, N_WINDOW_HEAD_DRAWS:]).reshape(-1, m, 3))
+
+    @classmethod
+    def draw(cls, streams: Streams, rows: np.ndarray, m: int) -> 'WindowDraws':
+        """Draw one window's variates for ``rows`` from ``streams``."""
+        return cls.from_uniforms(_uniform_block(streams, rows, N_WINDOW_HEAD_DRAWS + 3 * m), m)
+
+
+def contact_points(xy: np.ndarray, heading: np.ndarray, params: AccelModelParams,
+                   offset: np.ndarray | None = None) -> np.ndarray:
+    """Floor contacts (k, 4, 2): footprint corners turned by ``heading``, shifted by ``offset``."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if offset is not None:
+        xy = xy + offset
+    hl, hw = params.contact_half_length_m, params.contact_half_width_m
+    body = np.array([[hl, hw], [hl, -hw], [-hl, hw], [-hl, -hw]])
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    px = xy[:, None, 0] + c * body[None, :, 0] - s * body[None, :, 1]
+    py = xy[:, None, 1] + s * body[None, :, 0] + c * body[None, :, 1]
+    return np.stack([px, py], axis=-1)
+
+
+def contact_amplitude(xy, heading, grid: np.ndarray, trial: np.ndarray,
+                      params: AccelModelParams, arena: ArenaParams | None = None,
+                      z_pos: np.ndarray | None = None) -> np.ndarray:
+    """Mean relative tile amplitude under the four contacts (k,), in [0, max tile value]."""
+    offset = None if z_pos is None else params.pos_sigma_m * np.asarray(z_pos)
+    pts = contact_points(xy, heading, params, offset)
+    tile, n = _dims(arena)
+    size = tile * n
+    px = np.clip(pts[..., 0], 0.0, np.nextafter(size, 0.0))
+    py = np.clip(pts[..., 1], 0.0, np.nextafter(size, 0.0))
+    col, row = tile_of(px, py, arena)
+    return grid[trial[:, None], row, col].mean(axis=1)
+
+
+def window_signal(amp: np.ndarray, phase: np.ndarray, noise: np.ndarray, t: np.ndarray,
+                  params: AccelModelParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Raw (ax, ay, az), each (k, m), m/s^2: gravity on z, vibration, noise, quantisation.
+
+    ``amp`` (k,) vibration amplitude, ``phase`` (k,), ``noise`` (k, m, 3) N(0, 1), ``t`` (m,)
+    or (k, m) sample times in s.
+    """
+    wt = 2.0 * np.pi * params.motor_hz * np.asarray(t, dtype=float) + phase[:, None]
+    a = amp[:, None]
+    sn = params.noise_mps2
+    ax = params.horizontal_ratio * a * np.cos(wt) + sn * noise[..., 0]
+    ay = sn * noise[..., 1]
+    az = params.gravity_mps2 + a * np.sin(wt) + sn * noise[..., 2]
+    if params.lsb_mps2 > 0:
+        q = params.lsb_mps2
+        ax, ay, az = (np.round(v / q) * q for v in (ax, ay, az))
+    return ax, ay, az
+
+
+def window_amplitude(w: np.ndarray, z_vib: np.ndarray, z_bg: np.ndarray,
+                     params: AccelModelParams) -> np.ndarray:
+    """Vibration amplitude (k,) m/s^2 from the contact weight ``w`` and the two gains."""
+    return (params.vib_amp_mps2 * np.exp(params.vib_sigma_log * z_vib) * w
+            + params.bg_amp_mps2 * np.exp(params.bg_sigma_log * z_bg))
+
+
+def window_length(sensing: SensingParams) -> int:
+    """Samples in one sensing window (350 Hz x 0.5 s = 175): ``sensing.window_n``."""
+    return int(sensing.window_n)
+
+
+def synth_from_draws(xy, heading, grid: np.ndarray, trial: np.ndarray, draws: WindowDraws,
+                     params: AccelModelParams, sensing: SensingParams,
+                     arena: ArenaParams | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One window of raw samples per row from given variates (pure; used by the fit)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    heading = np.asarray(heading, dtype=float).reshape(-1)
+    w = contact_amplitude(xy, heading, grid, trial, params, arena, draws.z_pos)
+    amp = window_amplitude(w, draws.z_vib, draws.z_bg, params)
+    m = draws.noise.shape[1]
+    t = np.arange(m) / sensing.rate_hz
+    return window_signal(amp, draws.phase, draws.noise, t, params)
+
+
+def synth_window(xy, heading, patterns, trial_of_row, streams: Streams, rows,
+                 params: AccelModelParams | None = None, sensing: SensingParams | None = None,
+                 arena: ArenaParams | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Raw accelerometer window (ax, ay, az), each (k, 175) m/s^2, for robots at rest at a pose.
+
+    Draws ``5 + 3 * 175`` uniforms per row (order: see ``WindowDraws``).
+    """
+    params = load_accel_params() if params is None else params
+    sensing = SensingParams() if sensing is None else sensing
+    rows = _row_index(rows, streams)
+    xy, heading = _check_pose(xy, heading, rows.size)
+    _, n = _dims(arena)
+    grid = pattern_grid(patterns, n)
+    trial = _trials(trial_of_row, rows, streams.n, grid.shape[0])
+    draws = WindowDraws.draw(streams, rows, window_length(sensing))
+    return synth_from_draws(xy, heading, grid, trial, draws, params, sensing, arena)
+
+
+class AccelerometerSensor:
+    """Synthesised accelerometer window -> high-pass -> RMS -> theta_E (``sensing.theta_e``)."""
+
+    name = 'accelerometer'
+
+    def __init__(self, params: AccelModelParams | None = None,
+                 sensing: SensingParams | None = None, arena: ArenaParams | None = None):
+        self.params = load_accel_params() if params is None else params
+        self.sensing = SensingParams() if sensing is None else sensing
+        self.arena = arena
+
+    def observe(self, xy, heading, patterns, trial_of_row, streams: Streams, rows):
+        """Energy of a synthetic window at each pose and its thresholded observation."""
+        ax, ay, az = synth_window(xy, heading, patterns, trial_of_row, streams, rows,
+                                  self.params, self.sensing, self.arena)
+        energy = rms_energy(magnitude(ax, ay, az), self.sensing)
+        return observation(energy, self.sensing.theta_e), energy
+
+
+class AccelStream:
+    """Continuous raw accelerometer samples for ``n`` rows: the sim node's IMU.
+
+    The vibration is a sinusoid continuous in absolute time (a phase per row, drawn at the first
+    call); the window gains and the contact position error of a row are redrawn whenever it comes
+    to rest (``moving`` goes from True to False) and at its first call, since they stand for how
+    the robot happens to sit on the plate. Noise is white per sample.
+
+    Draws per row: 5 uniforms at its first call (gains, position error, phase), 4 at each new
+    rest, then 3 per sample.
+    """
+
+    def __init__(self, n: int, params: AccelModelParams | None = None,
+                 sensing: SensingParams | None = None, arena: ArenaParams | None = None):
+        if n < 1:
+            raise ValueError(f'n={n} is out of range: must be >= 1')
+        self.params = load_accel_params() if params is None else params
+        self.sensing = SensingParams() if sensing is None else sensing
+        self.arena = arena
+        self._started = np.zeros(n, dtype=bool)
+        self._moving = np.ones(n, dtype=bool)
+        self._z = np.zeros((n, 4))  # z_vib, z_bg, z_pos x, z_pos y
+        self._phase = np.zeros(n)
+
+    def samples(self, xy, heading, patterns, trial_of_row, streams: Streams, rows,
+                t0, n_samples: int, moving=False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Next ``n_samples`` raw samples (ax, ay, az), each (k, n_samples) m/s^2.
+
+        ``t0`` (scalar or (k,)) is the time of the first sample in s; samples are
+        ``1 / rate_hz`` apart. ``moving`` (bool or (k,)) says whether each robot is driving.
+        """
+        rows = _row_index(rows, streams)
+        k = rows.size
+        xy, heading = _check_pose(xy, heading, k)
+        moving = np.broadcast_to(np.asarray(moving, dtype=bool), (k,))
+        _, n = _dims(self.arena)
+        grid = pattern_grid(patterns, n)
+        trial = _trials(trial_of_row, rows, streams.n, grid.shape[0])
+        first = ~self._started[rows]
+        if first.any():
+            u = _uniform_block(streams, rows[first], 5)
+            self._z[rows[first]] = _normal(u[:, :4])
+            self._phase[rows[first]] = 2.0 * np.pi * u[:, 4]
+            self._started[rows[first]] = True
+        rest = (~first) & self._moving[rows] & ~moving
+        if rest.any():
+            self._z[rows[rest]] = _normal(_uniform_block(streams, rows[rest], 4))
+        self._moving[rows] = moving
+        noise = _uniform_block(streams, rows, 3 * int(n_samples))
+        noise = _normal(noise).reshape(k, int(n_samples), 3)
+        z = self._z[rows]
+        w = contact_amplitude(xy, heading, grid, trial, self.params, self.arena, z[:, 2:4])
+        amp = window_amplitude(w, z[:, 0], z[:, 1], self.params)
+        t = (np.broadcast_to(np.asarray(t0, dtype=float), (k,))[:, None]
+             + np.arange(int(n_samples)) / self.sensing.rate_hz)
+        return window_signal(amp, self._phase[rows], noise, t, self.params)
+
+
+SENSOR_MODELS: dict[str, type] = {
+    'ideal': IdealSensor,
+    'gamma': GammaSensor,
+    'accelerometer': AccelerometerSensor,
+}
+
+
+def make_sensor(name: str, **kwargs) -> SensorModel:
+    """Sensor model ``name`` from ``SENSOR_MODELS``, constructed with ``kwargs``."""
+    try:
+        cls = SENSOR_MODELS[name]
+    except KeyError:
+        raise ValueError(f'sensor model {name!r} is unknown: allowed are '
+                         f'{sorted(SENSOR_MODELS)}') from None
+    return cls(**kwargs)

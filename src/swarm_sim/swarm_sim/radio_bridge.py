@@ -1,0 +1,494 @@
+"""radio_bridge: physical robots over an nRF24 USB serial gateway, with sim_node's topics.
+
+Opens the gateway's serial port (pyserial), reads it in a reader thread off the executor,
+decodes the radio protocol (swarm_sim.core.protocol, docs/radio-protocol.md) and publishes what
+sim_node publishes, so robot_node cannot tell the two apart; forwards each robot's cmd_vel as
+wheel commands, refreshed so the robot's dead-man timer never fires while the PC side is up.
+A missing or unplugged port is retried every ``reconnect_s``; a robot that falls silent is
+reported on /radio/link. The node holds no protocol logic: BridgeEndpoint does that.
+
+The bridge runs on wall time (there is no /clock with real robots): run the robot nodes with
+``use_sim_time:=false`` next to it. Stamps are the receiver-clock times of the samples, from
+the robot's IMU tick counter through a minimum-delay clock filter.
+
+Publications (robot i in 1..n_robots):
+    /robot_<i>/accel (swarm_msgs/AccelChunk, sensor QoS): one chunk per radio packet (13
+        samples in 'mag' mode, 4 in 'xyz'); stamp = time of the first sample; seq = the
+        robot's accel packet counter (gaps = lost packets); frame 'robot_<i>/imu'. In 'mag'
+        mode the robot sends |a| only: ax = ay = 0 and az = |a| (robot_node uses |a|).
+    /robot_<i>/tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS): ToF at 0, +25,
+        -25 deg, m (+inf = no target), field of view 27 deg, min 0, max 1 m, frames
+        'robot_<i>/tof_<name>'.
+    /radio/link (diagnostic_msgs/DiagnosticArray, reliable): every 1 / link_hz s, one status
+        per robot ('radio_bridge: robot_<i>', level OK / WARN silent or lossy / ERROR lost or
+        never heard; values loss (since the previous report), loss_total, received, lost,
+        rtt_ms (ping round trip, PC -> robot -> PC, median of the last 32), delay_p50_ms and
+        delay_p99_ms (data delay above the fastest recent packet), last_heard_age_s, restarts,
+        state, battery_mv, tx_retries, tx_failed) and one for the gateway ('radio_bridge:
+        gateway': connected, port, connects, frames_ok, frames_bad and per reason, tx_dropped).
+    /radio/raw_frames (swarm_msgs/RadioFrame, reliable, depth 2000) if record_raw: every chunk
+        read (direction RX, valid = it decoded) or written (TX), COBS form without delimiters.
+Subscriptions:
+    /robot_<i>/cmd_vel (geometry_msgs/Twist, reliable): linear.x m/s, angular.z rad/s.
+Parameters (read-only unless noted; ranges enforced):
+    port (string, default '/dev/ttyACM0'): the gateway's serial device (a stable by-id path).
+    baudrate (int, 1200..12000000, default 1000000): ignored by USB CDC gateways.
+    n_robots (int, 1..250, default 5): robots 1..n.
+    accel_mode (string, 'mag' | 'xyz' | 'off', default 'mag'); accel_gate (string, 'always' |
+        'stopped', default 'always'): what the robots stream (link budget: docs/radio-protocol.md).
+    tof_hz (int, 0..50, default 20); status_hz (int, 1..10, default 1): robot report rates.
+    ping_hz (double, 0..20, default 2.0): pings per robot for the round-trip time.
+    link_hz (double, 0.1..20, default 1.0): /radio/link rate.
+    cmd_refresh_hz (double, 0..50, default 5.0): re-send of the latest command per robot.
+    cmd_timeout_s (double, 0..3600, default 0 = hold, as sim_node): no cmd_vel for that long
+        sends zero. Changeable at run time.
+    deadman_ms (int, 0..65535, default 1000): the robot stops by itself after that long without
+        a command (0 = never).
+    silent_after_s (double, default 1.0), lost_after_s (double, default 5.0): link levels.
+        Changeable at run time.
+    reconnect_s (double, 0.01..60, default 0.5): retry period of a missing port.
+    clock_window_s (double, 0.1..600, default 5.0): window of the stamp clock filter.
+    autostart (bool, default true): send Start on connection and to robots that report idle.
+    stop_on_exit (bool, default true): send Stop to every robot when the node shuts down.
+    record_raw (bool, default true): publish /radio/raw_frames.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import sys
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist
+from rcl_interfaces.msg import ParameterType, SetParametersResult
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from sensor_msgs.msg import Range
+import serial
+
+from swarm_msgs.msg import AccelChunk, RadioFrame
+from swarm_robot import qos
+from swarm_robot.node_utils import die_with_parent, plain
+from swarm_sim.core import protocol as P
+
+TOF_NAMES = ('center', 'left', 'right')
+TOF_FOV_RAD = math.radians(27.0)
+TOF_MAX_M = 1.0
+
+# A recorder must see every raw frame: reliable, with room for seconds of them (~250 / s).
+RAW_FRAMES = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+
+_T = ParameterType
+# name, ROS type, description, lo, hi, read_only
+PARAMS = [
+    ('port', _T.PARAMETER_STRING, "the gateway's serial device", None, None, True),
+    ('baudrate', _T.PARAMETER_INTEGER, 'serial baud rate', 1200, 12_000_000, True),
+    ('n_robots', _T.PARAMETER_INTEGER, 'robots 1..n', 1, P.MAX_ROBOT_ID, True),
+    ('accel_mode', _T.PARAMETER_STRING, 'accel stream: ' + ' | '.join(P.ACCEL_MODES),
+     None, None, True),
+    ('accel_gate', _T.PARAMETER_STRING, 'accel gate: ' + ' | '.join(P.ACCEL_GATES),
+     None, None, True),
+    ('tof_hz', _T.PARAMETER_INTEGER, 'ToF report rate, Hz', 0, 50, True),
+    ('status_hz', _T.PARAMETER_INTEGER, 'robot status rate, Hz', 1, 10, True),
+    ('ping_hz', _T.PARAMETER_DOUBLE, 'pings per robot, Hz', 0.0, 20.0, True),
+    ('link_hz', _T.PARAMETER_DOUBLE, '/radio/link rate, Hz', 0.1, 20.0, True),
+    ('cmd_refresh_hz', _T.PARAMETER_DOUBLE, 'command re-send rate, Hz', 0.0, 50.0, True),
+    ('cmd_timeout_s', _T.PARAMETER_DOUBLE, 'no cmd_vel for this long sends zero (0 = hold), s',
+     0.0, 3600.0, False),
+    ('deadman_ms', _T.PARAMETER_INTEGER, 'robot-side command timeout (0 = none), ms',
+     0, 0xFFFF, True),
+    ('silent_after_s', _T.PARAMETER_DOUBLE, 'WARN after this long unheard, s', 0.01, 3600.0,
+     False),
+    ('lost_after_s', _T.PARAMETER_DOUBLE, 'ERROR after this long unheard, s', 0.01, 3600.0,
+     False),
+    ('reconnect_s', _T.PARAMETER_DOUBLE, 'retry period of a missing port, s', 0.01, 60.0, True),
+    ('clock_window_s', _T.PARAMETER_DOUBLE, 'stamp clock filter window, s', 0.1, 600.0, True),
+    ('autostart', _T.PARAMETER_BOOL, 'start the robots on connection', None, None, True),
+    ('stop_on_exit', _T.PARAMETER_BOOL, 'stop the robots at shutdown', None, None, True),
+    ('record_raw', _T.PARAMETER_BOOL, 'publish /radio/raw_frames', None, None, True),
+]
+RUNTIME = {'cmd_timeout_s', 'silent_after_s', 'lost_after_s'}
+
+
+def _kv(key: str, value) -> KeyValue:
+    if isinstance(value, float):
+        value = f'{value:.6g}'
+    return KeyValue(key=key, value=str(value))
+
+
+class RadioBridge(Node):
+    """The bridge node; see the module docstring for its ROS API."""
+
+    def __init__(self, **kwargs):
+        super().__init__('radio_bridge', **kwargs)
+        defaults = P.BridgeParams()
+        for name, ptype, desc, lo, hi, ro in PARAMS:
+            self.declare_parameter(name, getattr(defaults, name),
+                                   plain(name, ptype, desc, lo, hi, read_only=ro))
+        self.cfg = P.BridgeParams(**{name: self.get_parameter(name).value
+                                     for name, *_ in PARAMS})
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        cfg = self.cfg
+        self.ids = cfg.robot_ids
+        self._lock = threading.Lock()                 # endpoint, hold, counters
+        self.endpoint = P.BridgeEndpoint(self.ids, clock_window_s=cfg.clock_window_s)
+        self.hold = P.CommandHold(self.ids, cfg.cmd_refresh_hz, cfg.cmd_timeout_s)
+        self.decoder = P.FrameDecoder()
+        self.connected = False
+        self.connects = 0
+        self.tx_dropped = 0
+        self.tx_written = 0
+        self.published = 0
+
+        self.accel_pub, self.tof_pub = {}, {}
+        for i in self.ids:
+            ns = f'/robot_{i}'
+            self.accel_pub[i] = self.create_publisher(AccelChunk, f'{ns}/accel', qos.SENSOR)
+            self.tof_pub[i] = [self.create_publisher(Range, f'{ns}/tof/{n}', qos.SENSOR)
+                               for n in TOF_NAMES]
+            self.create_subscription(Twist, f'{ns}/cmd_vel',
+                                     lambda m, i=i: self._on_cmd(i, m), qos.STATE)
+        self.link_pub = self.create_publisher(DiagnosticArray, '/radio/link', qos.STATE)
+        self._raw_lock = threading.Lock()
+        self.raw_pub = (self.create_publisher(RadioFrame, '/radio/raw_frames', RAW_FRAMES)
+                        if cfg.record_raw else None)
+
+        self.create_timer(1.0 / cfg.link_hz, self._publish_link)
+        if cfg.ping_hz > 0:
+            self.create_timer(1.0 / cfg.ping_hz, self._ping)
+        self.create_timer(0.02, self._downlink)        # commands due, starts due
+
+        self._out: queue.Queue = queue.Queue(maxsize=1000)
+        self._port: serial.Serial | None = None
+        self._port_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._reader = threading.Thread(target=self._read_loop, name='radio-reader', daemon=True)
+        self._writer = threading.Thread(target=self._write_loop, name='radio-writer',
+                                        daemon=True)
+        self._reader.start()
+        self._writer.start()
+        self.get_logger().info(f'{len(self.ids)} robots on {cfg.port}, accel {cfg.accel_mode} '
+                               f'/ {cfg.accel_gate}, ToF {cfg.tof_hz} Hz')
+
+    # --- parameters ----------------------------------------------------------------------
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        changes = {p.name: p.value for p in params if p.name in RUNTIME}
+        try:
+            new = P.BridgeParams(**{**self.cfg.__dict__, **changes})
+        except (ValueError, TypeError) as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        with self._lock:
+            self.cfg = new
+            self.hold.timeout_s = new.cmd_timeout_s
+        return SetParametersResult(successful=True)
+
+    # --- time ----------------------------------------------------------------------------
+
+    def _stamp(self, t_mono: float):
+        """ROS time (this node's clock) of a monotonic-clock instant."""
+        now = self.get_clock().now().nanoseconds
+        ns = now - int(round((time.monotonic() - t_mono) * 1e9))
+        return Time(nanoseconds=max(ns, 0)).to_msg()
+
+    # --- downlink (executor thread) ------------------------------------------------------
+
+    def _send(self, frame: P.Frame) -> None:
+        try:
+            self._out.put_nowait(frame)
+        except queue.Full:
+            with self._lock:
+                self.tx_dropped += 1
+
+    def _on_cmd(self, robot_id: int, msg: Twist) -> None:
+        v, w = float(msg.linear.x), float(msg.angular.z)
+        if not (math.isfinite(v) and math.isfinite(w)):
+            self.get_logger().warning(f'rejected a non-finite cmd_vel of robot {robot_id}',
+                                      throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            self.hold.set(robot_id, v, w, time.monotonic())
+        self._downlink()
+
+    def _downlink(self) -> None:
+        if not self.connected:
+            return
+        now = time.monotonic()
+        with self._lock:
+            frames = []
+            if self.cfg.autostart:
+                mode, gate = P.ACCEL_MODES[self.cfg.accel_mode], P.ACCEL_GATES[self.cfg.accel_gate]
+                frames += [self.endpoint.start(i, mode, gate, self.cfg.tof_hz,
+                                               self.cfg.status_hz)
+                           for i in self.endpoint.starts_due(now)]
+            frames += [self.endpoint.wheel(i, v, w, self.cfg.deadman_ms / 1000.0)
+                       for i, v, w in self.hold.due(now)]
+        for f in frames:
+            self._send(f)
+
+    def _ping(self) -> None:
+        if not self.connected:
+            return
+        now = time.monotonic()
+        with self._lock:
+            frames = [self.endpoint.ping(i, now) for i in self.ids]
+        for f in frames:
+            self._send(f)
+
+    # --- serial I/O (threads) ------------------------------------------------------------
+
+    def _open(self) -> bool:
+        try:
+            port = serial.Serial(self.cfg.port, self.cfg.baudrate, timeout=0.05,
+                                 write_timeout=0.5)
+        except (serial.SerialException, OSError, ValueError) as e:
+            if self.connects == 0:
+                self.get_logger().warning(f'cannot open {self.cfg.port}: {e}; retrying every '
+                                          f'{self.cfg.reconnect_s} s',
+                                          throttle_duration_sec=30.0)
+            return False
+        with self._port_lock:
+            self._port = port
+        self.decoder.reset()
+        with self._lock:
+            self.connects += 1
+            self.endpoint.forget_starts()
+            self.hold.resend_all(time.monotonic())
+        self.connected = True
+        self.get_logger().info(f'connected to {self.cfg.port} (connection {self.connects})')
+        return True
+
+    def _close(self, why: str) -> None:
+        self.connected = False
+        with self._port_lock:
+            port, self._port = self._port, None
+        if port is not None:
+            try:
+                port.close()
+            except (serial.SerialException, OSError):
+                pass
+            if self._stop.is_set():
+                self.get_logger().info(f'closed {self.cfg.port}')
+            else:
+                self.get_logger().warning(f'lost {self.cfg.port}: {why}; reconnecting')
+
+    def _read_loop(self) -> None:
+        while not self._stop.is_set():
+            port = self._port
+            if port is None:
+                if not self._open():
+                    self._stop.wait(self.cfg.reconnect_s)
+                continue
+            try:
+                data = port.read(port.in_waiting or 1)
+            except (serial.SerialException, OSError, TypeError, AttributeError) as e:
+                # TypeError / AttributeError: pyserial racing a close of its own fd
+                if not self._stop.is_set():
+                    self._close(str(e))
+                continue
+            if data:
+                try:
+                    self._on_bytes(data, time.monotonic())
+                except Exception as e:  # a bug must not silently end the reader thread
+                    self.get_logger().error(f'dropped {len(data)} bytes: {e!r}',
+                                            throttle_duration_sec=5.0)
+
+    def _write_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                frame = self._out.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            self._write(frame)
+
+    def _write(self, frame: P.Frame) -> bool:
+        wire = P.encode_frame(frame)
+        with self._port_lock:
+            port = self._port
+        if port is None:
+            with self._lock:
+                self.tx_dropped += 1
+            return False
+        try:
+            port.write(wire)
+        except (serial.SerialException, OSError, TypeError, AttributeError):
+            with self._lock:
+                self.tx_dropped += 1
+            return False
+        with self._lock:
+            self.tx_written += 1
+        self._raw(RadioFrame.DIRECTION_TX, wire[1:-1], True, time.monotonic())
+        return True
+
+    # --- uplink (reader thread) ----------------------------------------------------------
+
+    def _publish(self, pub, msg) -> bool:
+        """Publish from any thread; after the context has shut down (SIGINT races the I/O
+        threads) quietly do nothing."""
+        if not self.context.ok():
+            return False
+        try:
+            pub.publish(msg)
+        except Exception:
+            if self.context.ok():
+                raise
+            return False
+        return True
+
+    def _raw(self, direction: int, data: bytes, valid: bool, t: float) -> None:
+        if self.raw_pub is None or not self.context.ok():
+            return
+        msg = RadioFrame(direction=direction, data=bytes(data), valid=valid)
+        msg.header.stamp = self._stamp(t)
+        msg.header.frame_id = 'radio_gateway'
+        with self._raw_lock:
+            self._publish(self.raw_pub, msg)
+
+    def _on_bytes(self, data: bytes, now: float) -> None:
+        for d in self.decoder.feed(data):
+            self._raw(RadioFrame.DIRECTION_RX, d.raw, d.frame is not None, now)
+            if d.frame is None:
+                continue
+            with self._lock:
+                events = self.endpoint.on_frame(d.frame, now)
+            for e in events:
+                self._publish_event(e)
+
+    def _publish_event(self, e) -> None:
+        if isinstance(e, P.AccelEvent):
+            msg = AccelChunk()
+            msg.header.stamp = self._stamp(e.t_first)
+            msg.header.frame_id = f'robot_{e.robot_id}/imu'
+            msg.robot_id = e.robot_id
+            msg.seq = e.chunk_seq & 0xFFFFFFFF
+            msg.sample_rate_hz = float(e.rate_hz)
+            msg.ax, msg.ay, msg.az = e.ax, e.ay, e.az
+            self._publish(self.accel_pub[e.robot_id], msg)
+            self.published += 1
+        elif isinstance(e, P.TofEvent):
+            stamp = self._stamp(e.t)
+            for j, pub in enumerate(self.tof_pub[e.robot_id]):
+                r = Range()
+                r.header.stamp = stamp
+                r.header.frame_id = f'robot_{e.robot_id}/tof_{TOF_NAMES[j]}'
+                r.radiation_type = Range.INFRARED
+                r.field_of_view = TOF_FOV_RAD
+                r.min_range = 0.0
+                r.max_range = TOF_MAX_M
+                r.range = float(e.ranges_m[j])
+                self._publish(pub, r)
+            self.published += 1
+
+    # --- link report (executor thread) ---------------------------------------------------
+
+    def _publish_link(self) -> None:
+        now = time.monotonic()
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        with self._lock:
+            reports = self.endpoint.link_report(now)
+            cfg = self.cfg
+            for rep in reports:
+                level, text = P.link_level(rep, cfg.silent_after_s, cfg.lost_after_s)
+                st = self.endpoint.links[rep.robot_id].status
+                s = DiagnosticStatus(level=bytes([level]), message=text,
+                                     name=f'radio_bridge: robot_{rep.robot_id}',
+                                     hardware_id=f'robot_{rep.robot_id}')
+                s.values = [_kv('loss', rep.loss), _kv('loss_total', rep.loss_total),
+                            _kv('received', rep.received), _kv('lost', rep.lost),
+                            _kv('rtt_ms', rep.rtt_ms), _kv('delay_p50_ms', rep.delay_p50_ms),
+                            _kv('delay_p99_ms', rep.delay_p99_ms),
+                            _kv('last_heard_age_s', rep.age_s), _kv('restarts', rep.restarts),
+                            _kv('state', rep.state),
+                            _kv('battery_mv', st.battery_mv if st else -1),
+                            _kv('tx_retries', st.tx_retries if st else -1),
+                            _kv('tx_failed', st.tx_failed if st else -1)]
+                arr.status.append(s)
+            stats = self.decoder.stats
+            gw = DiagnosticStatus(
+                level=bytes([P.LEVEL_OK if self.connected else P.LEVEL_ERROR]),
+                name='radio_bridge: gateway', hardware_id=cfg.port,
+                message='connected' if self.connected else 'disconnected')
+            gw.values = [_kv('connected', self.connected), _kv('port', cfg.port),
+                         _kv('connects', self.connects), _kv('frames_ok', stats.frames_ok),
+                         _kv('frames_bad', stats.frames_bad), _kv('tx_written', self.tx_written),
+                         _kv('tx_dropped', self.tx_dropped),
+                         _kv('unknown_robot', self.endpoint.unknown)]
+            gw.values += [_kv(f'bad_{k}', v) for k, v in stats.errors.items() if v]
+            if self.endpoint.gateway is not None:
+                g = self.endpoint.gateway
+                gw.values += [_kv('gw_rx_packets', g.rx_packets), _kv('gw_tx_loaded', g.tx_loaded),
+                              _kv('gw_tx_dropped', g.tx_dropped),
+                              _kv('gw_serial_bad', g.serial_bad),
+                              _kv('gw_heard_age_s', now - self.endpoint.gateway_heard)]
+            arr.status.append(gw)
+        self._publish(self.link_pub, arr)
+
+    # --- shutdown ------------------------------------------------------------------------
+
+    def shutdown(self) -> None:
+        """Stop the threads (sending Stop to every robot first if stop_on_exit)."""
+        if self._stop.is_set():
+            return
+        if self.cfg.stop_on_exit and self.connected:
+            with self._lock:
+                frames = [self.endpoint.stop(i) for i in self.ids]
+            for f in frames:
+                self._write(f)
+        self._stop.set()
+        self._reader.join(timeout=2.0)
+        self._writer.join(timeout=2.0)
+        if self._port is not None:
+            self._close('shut down')
+
+    def destroy_node(self):
+        """Stop the I/O threads, then destroy the node."""
+        self.shutdown()
+        return super().destroy_node()
+
+
+def main(args=None):
+    """Entry point: ``ros2 run swarm_sim radio_bridge --ros-args -p port:=/dev/ttyACM0``.
+
+    Spins a SingleThreadedExecutor (the node's work is in its own threads; its executor only
+    runs a few timers and the cmd_vel subscriptions). rclpy's EventsExecutor is not used: in
+    this environment it never fires timers and spins at 100 % CPU (see docs/radio-protocol.md).
+    """
+    die_with_parent()
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = RadioBridge()
+        ex = SingleThreadedExecutor(context=node.context)
+        ex.add_node(node)
+        try:
+            ex.spin()
+        except Exception:
+            if node.context.ok():     # a SIGINT/SIGTERM shuts the context down: normal stop
+                raise
+        finally:
+            ex.shutdown()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:
+        print(f'radio_bridge: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,293 @@
+"""sim_node: the simulated arena (swarm_sim.core.live.LiveSim under a thin ROS shell).
+
+Steps the World of one trial at a fixed physics step ``dt`` and publishes /clock, so every node
+runs on sim time. Free-running, it keeps ``rtf`` (real-time factor) when the machine allows and
+reports the factor it achieves; in lock-step it advances only when every robot has answered the
+previous step with a wheel command (each robot publishes one cmd_vel per control period; set
+the robots' control_period_s to this node's dt). Before the first step it waits until every
+robot's cmd_vel publisher is seen (up to ``wait_for_robots_s``).
+
+Publications:
+    /clock (rosgraph_msgs/Clock): sim time, one message per step.
+    /arena (swarm_msgs/Arena, transient-local): the tile map, f*, seed; latched.
+    /robot_<i>/accel (swarm_msgs/AccelChunk, sensor QoS): raw IMU samples at 350 Hz, m/s^2,
+        in chunks of accel_chunk_s.
+    /robot_<i>/tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS): ToF at 0, +25,
+        -25 deg, m; max_range 1 m (a reading beyond it means nothing seen); every tof_period_s.
+    /robot_<i>/pose_gt (geometry_msgs/PoseStamped) and /sim/poses (geometry_msgs/PoseArray,
+        ordered by robot): ground truth, arena frame 'arena' (m, yaw about z), every
+        pose_period_s.
+Subscriptions:
+    /robot_<i>/cmd_vel (geometry_msgs/Twist, reliable): linear.x m/s, angular.z rad/s; held
+        until the next one.
+Parameters (read-only):
+    n_robots (int, 1..100, default 5); seed (int, default 0): trial 0 of this seed, as the batch
+        engine's; fill (double, [0, 1], default 0.48); world_file (string, default ''): a
+        world.txt pattern instead of a random one; sensor (string, 'ideal' | 'accelerometer',
+        default 'ideal'): the accelerometer stream (swarm_sim.core.live); dt (double, default
+        0.05): physics step, s; rtf (double, default 20.0): target real-time factor;
+        lockstep (bool, default false); accel_chunk_s (double, default 0.1); tof_period_s
+        (double, default 0.05); pose_period_s (double, default 0.1); wait_for_robots_s (double,
+        default 20.0); lockstep_timeout_s (double, default 2.0): wall s to wait for a robot in
+        lock-step before stepping without it; t_stop (double, default 0 = never): stop stepping
+        at this sim time.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist
+import numpy as np
+from rcl_interfaces.msg import ParameterType
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Range
+
+from swarm_msgs.msg import AccelChunk, Arena
+from swarm_robot import qos
+from swarm_robot.node_utils import die_with_parent, plain, spin
+from swarm_sim.core.live import ACCEL_MODELS, LiveSim
+from swarm_sim.core.world import WorldConfig
+
+TOF_NAMES = ('center', 'left', 'right')
+TOF_FOV_RAD = math.radians(27.0)
+
+
+def to_time(t: float) -> Time:
+    sec = math.floor(t)
+    return Time(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1000000000)
+
+
+class SimNode(Node):
+
+    def __init__(self, **kwargs):
+        # the sim is the source of /clock: it never runs on sim time itself, whatever the
+        # shared parameter file says
+        kwargs['parameter_overrides'] = [p for p in kwargs.get('parameter_overrides', [])
+                                         if p.name != 'use_sim_time']
+        kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=False))
+        super().__init__('sim_node', **kwargs)
+        P = ParameterType
+        decl = [
+            ('n_robots', 5, P.PARAMETER_INTEGER, 'number of robots', 1, 100),
+            ('seed', 0, P.PARAMETER_INTEGER, 'trial seed', 0, 2**62),
+            ('fill', 0.48, P.PARAMETER_DOUBLE, 'fraction of vibrating tiles', 0.0, 1.0),
+            ('world_file', '', P.PARAMETER_STRING, 'world.txt pattern file', None, None),
+            ('sensor', 'ideal', P.PARAMETER_STRING, 'accelerometer stream: '
+             + ', '.join(ACCEL_MODELS), None, None),
+            ('dt', 0.05, P.PARAMETER_DOUBLE, 'physics step, s', 0.001, 0.2),
+            ('rtf', 20.0, P.PARAMETER_DOUBLE, 'target real-time factor', 0.01, 10000.0),
+            ('lockstep', False, P.PARAMETER_BOOL, 'wait for every robot each step', None, None),
+            ('accel_chunk_s', 0.1, P.PARAMETER_DOUBLE, 'accelerometer chunk period, s',
+             0.001, 10.0),
+            ('tof_period_s', 0.05, P.PARAMETER_DOUBLE, 'ToF period, s', 0.001, 10.0),
+            ('pose_period_s', 0.1, P.PARAMETER_DOUBLE, 'ground-truth pose period, s',
+             0.001, 10.0),
+            ('wait_for_robots_s', 20.0, P.PARAMETER_DOUBLE,
+             'wall s to wait for the robots before starting', 0.0, 3600.0),
+            ('lockstep_timeout_s', 2.0, P.PARAMETER_DOUBLE,
+             'lock-step: wall s to wait for a robot', 0.01, 3600.0),
+            ('t_stop', 0.0, P.PARAMETER_DOUBLE, 'stop at this sim time (0 = never), s',
+             0.0, 1e9),
+        ]
+        for name, default, ptype, desc, lo, hi in decl:
+            self.declare_parameter(name, default, plain(name, ptype, desc, lo, hi))
+        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.n = int(g('n_robots'))
+        cfg = WorldConfig(n_robots=self.n, fill=float(g('fill')),
+                          pattern_file=g('world_file') or None, dt=float(g('dt')))
+        self.sim = LiveSim(cfg, accel_model=g('sensor'), accel_chunk_s=g('accel_chunk_s'),
+                           tof_period_s=g('tof_period_s'), pose_period_s=g('pose_period_s'))
+        self.seed = int(g('seed'))
+        self.sim.reset(self.seed)
+        self.dt = cfg.dt
+        self.rtf = float(g('rtf'))
+        self.lockstep = bool(g('lockstep'))
+        self.wait_for_robots_s = float(g('wait_for_robots_s'))
+        self.lockstep_timeout_s = float(g('lockstep_timeout_s'))
+        self.t_stop = float(g('t_stop'))
+
+        self.cmd = np.zeros((self.n, 2))
+        self.cmd_count = np.zeros(self.n, dtype=np.int64)
+        self.malformed = 0
+        self.late_steps = 0
+        self.steps = 0
+        self.chunk_seq = 0
+
+        self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
+        self.arena_pub = self.create_publisher(Arena, '/arena', qos.LATCHED)
+        self.poses_pub = self.create_publisher(PoseArray, '/sim/poses', 10)
+        self.accel_pub, self.tof_pub, self.pose_pub = [], [], []
+        for i in range(1, self.n + 1):
+            ns = f'/robot_{i}'
+            self.accel_pub.append(self.create_publisher(AccelChunk, f'{ns}/accel', qos.SENSOR))
+            self.tof_pub.append([self.create_publisher(Range, f'{ns}/tof/{name}', qos.SENSOR)
+                                 for name in TOF_NAMES])
+            self.pose_pub.append(self.create_publisher(PoseStamped, f'{ns}/pose_gt', 10))
+            self.create_subscription(Twist, f'{ns}/cmd_vel',
+                                     lambda m, k=i - 1: self._on_cmd(k, m), qos.STATE)
+        self._publish_arena()
+        self._wall_start = None
+        self._created = time.monotonic()
+        self._step_wall = time.monotonic()
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        period = 0.001 if self.lockstep else max(0.001, self.dt / self.rtf)
+        self.timer = self.create_timer(period, self._tick, clock=self._wall)
+        self.get_logger().info(
+            f'{self.n} robots, seed {self.seed}, f={self.sim.world.pattern.mean():.2f}, '
+            f'dt={self.dt} s, ' + ('lock-step' if self.lockstep else f'rtf {self.rtf}'))
+
+    def _publish_arena(self):
+        w = self.sim.world
+        msg = Arena()
+        msg.header.frame_id = 'arena'
+        msg.size_m = float(w.config.arena.size_m)
+        msg.tiles_per_side = int(w.config.arena.tiles_per_side)
+        msg.vibrating = [int(v) for v in w.pattern.astype(np.uint8).reshape(-1)]
+        msg.fill = float(w.pattern.mean())
+        msg.seed = self.seed
+        self.arena_pub.publish(msg)
+
+    def _on_cmd(self, k: int, msg: Twist):
+        v, om = float(msg.linear.x), float(msg.angular.z)
+        if not (math.isfinite(v) and math.isfinite(om)):
+            self.malformed += 1
+            self.get_logger().warning(f'rejected a non-finite cmd_vel of robot {k + 1}',
+                                      throttle_duration_sec=5.0)
+            return
+        self.cmd[k] = (v, om)
+        self.cmd_count[k] += 1
+        if self.lockstep and self._wall_start is not None and self._all_answered():
+            self._do_step()
+
+    def _all_answered(self) -> bool:
+        return bool((self.cmd_count >= self.steps).all())
+
+    def _robots_ready(self) -> bool:
+        return all(self.count_publishers(f'/robot_{i}/cmd_vel') > 0
+                   for i in range(1, self.n + 1))
+
+    def _tick(self):
+        now = time.monotonic()
+        if self._wall_start is None:
+            if not self._robots_ready() and now - self._created < self.wait_for_robots_s:
+                return
+            self._wall_start = now
+            self._publish_clock()
+            return
+        if self.t_stop and self.sim.time >= self.t_stop:
+            return
+        if self.lockstep:
+            if self._all_answered():
+                self._do_step()
+            elif now - self._step_wall > self.lockstep_timeout_s:
+                self.late_steps += 1
+                self._do_step()
+            return
+        due = int((now - self._wall_start) * self.rtf / self.dt) - self.steps
+        for _ in range(min(due, 10)):
+            self._do_step()
+
+    def _publish_clock(self):
+        self.clock_pub.publish(ClockMsg(clock=to_time(self.sim.time)))
+
+    def _do_step(self):
+        out = self.sim.step(self.cmd)
+        self.steps += 1
+        self._step_wall = time.monotonic()
+        stamp = to_time(out.time)
+        self._publish_clock()
+        if out.accel is not None:
+            self._publish_accel(out.accel)
+        if out.tof_due:
+            self._publish_tof(stamp)
+        if out.poses_due:
+            self._publish_poses(stamp)
+
+    def _publish_accel(self, a):
+        self.chunk_seq += 1
+        t0 = to_time(a.t0)
+        for i in range(self.n):
+            msg = AccelChunk()
+            msg.header.stamp = t0
+            msg.header.frame_id = f'robot_{i + 1}/imu'
+            msg.robot_id = i + 1
+            msg.seq = self.chunk_seq
+            msg.sample_rate_hz = float(a.rate_hz)
+            msg.ax = a.ax[i].astype(np.float32)
+            msg.ay = a.ay[i].astype(np.float32)
+            msg.az = a.az[i].astype(np.float32)
+            self.accel_pub[i].publish(msg)
+
+    def _publish_tof(self, stamp):
+        tof = self.sim.world.tof() / 1000.0
+        for i in range(self.n):
+            for j in range(3):
+                r = Range()
+                r.header.stamp = stamp
+                r.header.frame_id = f'robot_{i + 1}/tof_{TOF_NAMES[j]}'
+                r.radiation_type = Range.INFRARED
+                r.field_of_view = TOF_FOV_RAD
+                r.min_range = 0.0
+                r.max_range = 1.0
+                r.range = float(tof[i, j]) if math.isfinite(tof[i, j]) else math.inf
+                self.tof_pub[i][j].publish(r)
+
+    def _publish_poses(self, stamp):
+        poses = self.sim.world.poses
+        arr = PoseArray()
+        arr.header.stamp = stamp
+        arr.header.frame_id = 'arena'
+        for i in range(self.n):
+            p = Pose()
+            p.position.x, p.position.y = float(poses[i, 0]), float(poses[i, 1])
+            p.orientation.z = math.sin(poses[i, 2] / 2)
+            p.orientation.w = math.cos(poses[i, 2] / 2)
+            arr.poses.append(p)
+            ps = PoseStamped()
+            ps.header = arr.header
+            ps.pose = p
+            self.pose_pub[i].publish(ps)
+        self.poses_pub.publish(arr)
+
+    def achieved_rtf(self) -> float:
+        if self._wall_start is None:
+            return 0.0
+        return self.sim.time / max(1e-9, time.monotonic() - self._wall_start)
+
+
+def main(args=None):
+    die_with_parent()
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = SimNode()
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:
+        print(f'sim_node: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.get_logger().info(
+                f'stopped at t={node.sim.time:.2f} s after {node.steps} steps, achieved rtf '
+                f'{node.achieved_rtf():.1f}, late lock-step steps {node.late_steps}, '
+                f'malformed commands {node.malformed}')
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

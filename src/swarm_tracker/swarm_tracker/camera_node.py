@@ -1,0 +1,396 @@
+"""camera_node: overhead ArUco tracking of the swarm (thin node over swarm_tracker.core).
+
+Frames come from an image topic, a V4L2 device or a video file; each is handed to
+``swarm_tracker.core.pipeline.ArenaTracker`` and the poses are published. Device and file reads
+block, so they run in a reader thread that keeps only the newest frame; a timer polls it without
+blocking. Image-topic frames are processed in the subscription callback.
+
+Subscriptions:
+    <image_topic> (sensor_msgs/Image, only when source = 'topic'; QoS qos.IMAGE: best effort,
+        depth 1). Encodings: mono8, bgr8, rgb8, bgra8, rgba8, 8UC1/3/4, mono16, 16UC1,
+        yuv422 (UYVY), yuv422_yuy2 (YUYV). The header stamp is the frame time.
+
+Publications (QoS qos.POSES: reliable, depth 10, unless noted):
+    /tracker/poses (geometry_msgs/PoseArray): after every frame, one pose per configured robot
+        in ascending robot number (the order of ``robot_markers.ids``); position x, y in arena
+        metres (z = 0), orientation = yaw about +z. A robot without a pose younger than
+        ``max_age_s`` has NaN position and orientation. frame_id = ``frame_id``.
+    /robot_<i>/pose_tracked (geometry_msgs/PoseStamped): robot number i, whenever its marker
+        was measured and accepted in a frame; stamp = the frame time.
+    /tracker/diagnostics (diagnostic_msgs/DiagnosticArray, QoS qos.DIAGNOSTICS): every
+        ``diagnostics_period_s``: one status 'swarm_tracker: camera_node' with frame_rate_hz,
+        detection_rate (robot markers found / configured, last 5 s), rejected_jumps (total),
+        frames, unknown_ids (total), homography (ok / missing), homography_rms_px,
+        heights_corrected, and per robot age_s; level STALE without frames for 2 s, ERROR
+        without a homography, WARN below 50 % detection, else OK.
+
+Parameters (read-only unless noted):
+    source (string, 'topic'): 'topic' | 'device' | 'file'.
+    image_topic (string, '/camera/image_raw'): for source 'topic'.
+    device (string, '0'): V4L2 index ('0') or path ('/dev/video0'), for source 'device'.
+    capture_width, capture_height (int, 0 px): requested device frame size, 0 = the default.
+    video_file (string, ''): for source 'file'.
+    file_fps (double, 0.0 Hz, [0, 1000]): pace of a video file, 0 = its own frame rate.
+    loop_file (bool, false): restart the file at its end.
+    config_file (string, ''): tracker/arena YAML; '' = the packaged config/arena.yaml.
+    calibration_file (string, ''): camera calibration (ROS camera_calibration YAML or OpenCV
+        FileStorage); enables undistortion and the marker-height correction.
+    focal_px (double, 0.0 px, [0, 1e6]): without a calibration file, the focal length of an
+        ideal camera (principal point at the image centre, no distortion), which enables the
+        marker-height correction; 0 = the config file's camera.focal_px. The synthetic camera's
+        is RenderSettings.focal_px (1350 by default).
+    frame_id (string, 'arena'): frame of the published poses.
+    poll_rate_hz (double, 100.0 Hz, [1, 1000]): how often the reader thread's frame is polled.
+    diagnostics_period_s (double, 1.0 s, [0.1, 60]).
+    max_speed_mps (double, m/s, (0, 100]), jump_tolerance_m (double, m, [0, 10]),
+    max_age_s (double, s, (0, 1e6]), reacquire_frames (int, [1, 100000]): tracking
+        continuity; defaults from the config file; changeable at run time (validated).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+import math
+import sys
+import threading
+import time
+
+import cv2
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped
+import numpy as np
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.time import Time
+from sensor_msgs.msg import Image
+
+from swarm_tracker import qos
+from swarm_tracker.core.calibration import load_calibration
+from swarm_tracker.core.config import CameraParams, load_config, TrackingParams
+from swarm_tracker.core.image import image_to_gray
+from swarm_tracker.core.pipeline import ArenaTracker, FrameResult
+from swarm_tracker.core.pose import yaw_to_quaternion
+from swarm_tracker.core.tracking import health, TrackerStats
+
+SOURCES = ('topic', 'device', 'file')
+TRACKING_KEYS = ('max_speed_mps', 'jump_tolerance_m', 'max_age_s', 'reacquire_frames')
+
+
+def _float_range(lo: float, hi: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+
+
+class _Reader(threading.Thread):
+    """Reads a cv2.VideoCapture off the executor; keeps only the newest frame."""
+
+    def __init__(self, cap: cv2.VideoCapture, is_file: bool, pace_fps: float, file_fps: float,
+                 loop: bool, stamp):
+        super().__init__(daemon=True, name='camera_node-reader')
+        self._cap = cap
+        self._is_file = is_file
+        self._period = 1.0 / pace_fps if pace_fps > 0 else 0.0
+        self._file_fps = file_fps
+        self._index = 0              # file frames read (the frame time is index / file_fps)
+        self._loop = loop
+        self._stamp = stamp          # the node clock (s), for frame stamps
+        self._lock = threading.Lock()
+        self._consumed = threading.Event()
+        self._consumed.set()
+        self._halt = threading.Event()
+        self._frame: tuple[np.ndarray, float, float] | None = None
+        self.finished = False
+        self.failures = 0
+
+    def stop(self) -> None:
+        self._halt.set()
+        self._consumed.set()
+
+    def take(self) -> tuple[np.ndarray, float, float] | None:
+        """(frame, frame time s, capture stamp s) if a new frame is waiting, else None."""
+        with self._lock:
+            item, self._frame = self._frame, None
+        if item is not None:
+            self._consumed.set()
+        return item
+
+    def run(self) -> None:
+        next_t = None
+        while not self._halt.is_set():
+            if self._is_file:
+                # a file is read at its own pace and never drops a frame
+                self._consumed.wait()
+                if self._halt.is_set():
+                    break
+                # pace on the steady clock (the node clock may be sim time)
+                now = time.monotonic()
+                if next_t is None or next_t < now - self._period:
+                    next_t = now
+                elif next_t > now:
+                    self._halt.wait(next_t - now)
+                next_t += self._period
+            ok, frame = self._cap.read()
+            if not ok:
+                if self._is_file and self._loop and self._index > 0:
+                    self._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+                    continue
+                if self._is_file:
+                    self.finished = True
+                    break
+                self.failures += 1
+                self._halt.wait(0.05)
+                continue
+            stamp = self._stamp()
+            t = self._index / self._file_fps if self._is_file else stamp
+            self._index += 1
+            with self._lock:
+                self._frame = (frame, t, stamp)
+                self._consumed.clear()
+        self._cap.release()
+
+
+class CameraNode(Node):
+    """The tracking node; ``kwargs`` go to ``rclpy.node.Node`` (context, overrides, ...)."""
+
+    def __init__(self, **kwargs):
+        super().__init__('camera_node', **kwargs)
+        ro = True
+
+        def declare(name, default, desc, ptype, read_only=ro, **rng):
+            d = ParameterDescriptor(description=desc, type=ptype.value, read_only=read_only,
+                                    **rng)
+            return self.declare_parameter(name, default, d).value
+
+        T = Parameter.Type
+        source = declare('source', 'topic', "frame source: 'topic' | 'device' | 'file'",
+                         T.STRING)
+        image_topic = declare('image_topic', '/camera/image_raw',
+                              'sensor_msgs/Image topic (source topic)', T.STRING)
+        device = declare('device', '0', 'V4L2 index or path (source device)', T.STRING)
+        cap_w = declare('capture_width', 0, 'requested device width, px (0 = default)', T.INTEGER,
+                        integer_range=[IntegerRange(from_value=0, to_value=20000, step=1)])
+        cap_h = declare('capture_height', 0, 'requested device height, px (0 = default)',
+                        T.INTEGER,
+                        integer_range=[IntegerRange(from_value=0, to_value=20000, step=1)])
+        video_file = declare('video_file', '', 'video file (source file)', T.STRING)
+        file_fps = declare('file_fps', 0.0, 'video file pace, Hz (0 = its own rate)', T.DOUBLE,
+                           floating_point_range=_float_range(0.0, 1000.0))
+        loop_file = declare('loop_file', False, 'restart the video file at its end', T.BOOL)
+        config_file = declare('config_file', '',
+                              "tracker/arena YAML ('' = packaged config/arena.yaml)", T.STRING)
+        calibration_file = declare('calibration_file', '',
+                                   "camera calibration file ('' = none)", T.STRING)
+        focal_px = declare('focal_px', 0.0, "ideal camera focal length, px (0 = the config's)",
+                           T.DOUBLE, floating_point_range=_float_range(0.0, 1e6))
+        self._frame_id = declare('frame_id', 'arena', 'frame_id of the published poses',
+                                 T.STRING)
+        poll_hz = declare('poll_rate_hz', 100.0, 'reader-thread poll rate, Hz', T.DOUBLE,
+                          floating_point_range=_float_range(1.0, 1000.0))
+        diag_s = declare('diagnostics_period_s', 1.0, 'diagnostics period, s', T.DOUBLE,
+                         floating_point_range=_float_range(0.1, 60.0))
+        if source not in SOURCES:
+            raise ValueError(f'source={source!r} is not allowed: must be one of {SOURCES}')
+
+        cfg = load_config(config_file or None)
+        if focal_px > 0:
+            cfg = replace(cfg, camera=CameraParams(focal_px=focal_px))
+        tp = cfg.tracking
+        declare('max_speed_mps', tp.max_speed_mps, 'fastest believable robot speed, m/s',
+                T.DOUBLE, read_only=False, floating_point_range=_float_range(1e-6, 100.0))
+        declare('jump_tolerance_m', tp.jump_tolerance_m, 'slack on the speed bound, m',
+                T.DOUBLE, read_only=False, floating_point_range=_float_range(0.0, 10.0))
+        declare('max_age_s', tp.max_age_s, 'oldest pose still reported, s', T.DOUBLE,
+                read_only=False, floating_point_range=_float_range(1e-6, 1e6))
+        declare('reacquire_frames', tp.reacquire_frames,
+                'consistent rejected frames that move a track', T.INTEGER, read_only=False,
+                integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)])
+        tracking = TrackingParams(**{k: self.get_parameter(k).value for k in TRACKING_KEYS})
+        calib = load_calibration(calibration_file) if calibration_file else None
+        self._tracker = ArenaTracker(cfg, calib)
+        self._tracker.set_tracking(tracking)
+        self._robots = cfg.robot_numbers
+        self._stats = TrackerStats()
+        self._unknown_total = 0
+        self._last_frame: float | None = None
+        self._last_result: FrameResult | None = None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._pub_poses = self.create_publisher(PoseArray, '/tracker/poses', qos.POSES)
+        self._pub_robot = {r: self.create_publisher(PoseStamped, f'/robot_{r}/pose_tracked',
+                                                    qos.POSES) for r in self._robots}
+        self._pub_diag = self.create_publisher(DiagnosticArray, '/tracker/diagnostics',
+                                               qos.DIAGNOSTICS)
+        self._reader: _Reader | None = None
+        if source == 'topic':
+            self._hardware = image_topic
+            self.create_subscription(Image, image_topic, self._on_image, qos.IMAGE)
+        else:
+            self._reader = self._open_capture(source, device, video_file, cap_w, cap_h,
+                                              file_fps, loop_file)
+            self.create_timer(1.0 / poll_hz, self._poll)
+        self.create_timer(diag_s, self._publish_diagnostics)
+        self.get_logger().info(
+            f'tracking {len(self._robots)} robots from {source} {self._hardware!r}; '
+            f'calibration: {calibration_file or "none"}; heights corrected: '
+            f'{calib is not None or cfg.camera.focal_px is not None}')
+
+    # ------------------------------------------------------------------ sources
+    def _open_capture(self, source, device, video_file, cap_w, cap_h, file_fps, loop):
+        if source == 'file':
+            if not video_file:
+                raise ValueError("video_file='' is not allowed with source 'file'")
+            cap = cv2.VideoCapture(video_file)
+            self._hardware = video_file
+        else:
+            arg = int(device) if device.isdigit() else device
+            cap = cv2.VideoCapture(arg, cv2.CAP_V4L2)
+            self._hardware = device
+            if cap_w:
+                cap.set(cv2.CAP_PROP_FRAME_WIDTH, cap_w)
+            if cap_h:
+                cap.set(cv2.CAP_PROP_FRAME_HEIGHT, cap_h)
+        if not cap.isOpened():
+            raise ValueError(f'cannot open {source} {self._hardware!r}')
+        own = cap.get(cv2.CAP_PROP_FPS) if source == 'file' else 0.0
+        own = own if own and own > 0 and math.isfinite(own) else 30.0
+        reader = _Reader(cap, source == 'file', file_fps or own, own, loop,
+                         lambda: self.get_clock().now().nanoseconds * 1e-9)
+        reader.start()
+        return reader
+
+    def _on_image(self, msg: Image) -> None:
+        try:
+            gray = image_to_gray(msg.encoding, msg.height, msg.width, msg.step, msg.data,
+                                 msg.is_bigendian)
+        except ValueError as exc:
+            self.get_logger().warning(f'dropped a frame: {exc}', throttle_duration_sec=5.0)
+            return
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        stamp = msg.header.stamp
+        if t == 0.0:
+            now = self.get_clock().now()
+            t, stamp = now.nanoseconds * 1e-9, now.to_msg()
+        self._process(gray, t, stamp)
+
+    def _poll(self) -> None:
+        item = self._reader.take() if self._reader is not None else None
+        if item is None:
+            return
+        frame, t, stamp_s = item
+        stamp = Time(nanoseconds=int(stamp_s * 1e9)).to_msg()
+        self._process(frame, t, stamp)
+
+    # ------------------------------------------------------------------ tracking and output
+    def _process(self, frame: np.ndarray, t: float, stamp) -> None:
+        result = self._tracker.process(frame, t)
+        now = self.get_clock().now().nanoseconds * 1e-9
+        self._last_frame = now
+        self._last_result = result
+        self._unknown_total += len(result.unknown_ids)
+        self._stats.add(now, len(result.measurements), len(self._robots), result.rejected)
+        arr = PoseArray()
+        arr.header.stamp = stamp
+        arr.header.frame_id = self._frame_id
+        by_robot = {p.robot: p for p in result.poses}
+        for r in self._robots:
+            p = by_robot.get(r)
+            arr.poses.append(self._pose(p.x, p.y, p.yaw) if p is not None
+                             else self._pose(math.nan, math.nan, math.nan))
+        self._pub_poses.publish(arr)
+        for p in result.poses:
+            if p.detected:
+                msg = PoseStamped()
+                msg.header = arr.header
+                msg.pose = self._pose(p.x, p.y, p.yaw)
+                self._pub_robot[p.robot].publish(msg)
+
+    @staticmethod
+    def _pose(x: float, y: float, yaw: float) -> Pose:
+        pose = Pose()
+        pose.position.x, pose.position.y = float(x), float(y)
+        pose.position.z = 0.0 if math.isfinite(x) else math.nan
+        qx, qy, qz, qw = yaw_to_quaternion(yaw)
+        if not math.isfinite(yaw):
+            qx = qy = math.nan
+        pose.orientation.x, pose.orientation.y = qx, qy
+        pose.orientation.z, pose.orientation.w = qz, qw
+        return pose
+
+    def _publish_diagnostics(self) -> None:
+        now = self.get_clock().now()
+        t = now.nanoseconds * 1e-9
+        h = self._tracker.homography
+        level, message = health(self._stats, h is not None, t, self._last_frame)
+        if self._reader is not None and self._reader.finished:
+            message = 'video file finished'
+        values = {
+            'frame_rate_hz': f'{self._stats.frame_rate_hz():.2f}',
+            'detection_rate': f'{self._stats.detection_rate():.3f}',
+            'rejected_jumps': str(self._tracker.tracker.rejected_jumps),
+            'frames': str(self._stats.frames),
+            'unknown_ids': str(self._unknown_total),
+            'homography': 'ok' if h is not None else 'missing',
+            'homography_rms_px': f'{h.rms_px:.3f}' if h is not None else 'nan',
+            'heights_corrected': str(self._tracker.knows_heights).lower(),
+        }
+        if self._reader is not None:
+            values['read_failures'] = str(self._reader.failures)
+        ages = {p.robot: p.age_s for p in (self._last_result.poses if self._last_result else [])}
+        for r in self._robots:
+            values[f'robot_{r}_age_s'] = f'{ages[r]:.3f}' if r in ages else 'nan'
+        status = DiagnosticStatus(level=bytes([level]), name='swarm_tracker: camera_node',
+                                  message=message, hardware_id=str(self._hardware),
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        arr = DiagnosticArray()
+        arr.header.stamp = now.to_msg()
+        arr.status = [status]
+        self._pub_diag.publish(arr)
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        changes = {p.name: p.value for p in params if p.name in TRACKING_KEYS}
+        if not changes:
+            return SetParametersResult(successful=True)
+        current = {k: self.get_parameter(k).value for k in TRACKING_KEYS}
+        current.update(changes)
+        try:
+            new = TrackingParams(**current)
+        except (ValueError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._tracker.set_tracking(new)
+        return SetParametersResult(successful=True)
+
+    def destroy_node(self) -> None:
+        """Stop the reader thread (if any), then destroy the node."""
+        if self._reader is not None:
+            self._reader.stop()
+            self._reader.join(timeout=2.0)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point ``camera_node`` (the Jazzy pattern of demo_nodes_py's talker)."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = CameraNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, FileNotFoundError) as exc:
+        print(f'camera_node: error: {exc}', file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,164 @@
+"""Node tier: camera_node in-process on a private rclpy Context, fed synthetic frames."""
+
+import math
+import time
+
+import cv2
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PoseArray, PoseStamped  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import Image  # noqa: E402
+
+from swarm_tracker import qos  # noqa: E402
+from swarm_tracker.camera_node import CameraNode  # noqa: E402
+from swarm_tracker.core.calibration import save_calibration  # noqa: E402
+from swarm_tracker.core.image import encode_image  # noqa: E402
+from swarm_tracker.core.render import random_poses  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+class _Graph:
+    """A private context with the node under test and a helper node that feeds and listens."""
+
+    def __init__(self, domain, overrides):
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = CameraNode(context=self.ctx, parameter_overrides=overrides)
+        self.helper = rclpy.create_node('camera_node_test', context=self.ctx)
+        self.poses, self.robot1, self.diag = [], [], []
+        self.helper.create_subscription(PoseArray, '/tracker/poses', self.poses.append,
+                                        qos.POSES)
+        self.helper.create_subscription(PoseStamped, '/robot_1/pose_tracked',
+                                        self.robot1.append, qos.POSES)
+        self.helper.create_subscription(DiagnosticArray, '/tracker/diagnostics',
+                                        self.diag.append, qos.DIAGNOSTICS)
+        self.pub = self.helper.create_publisher(Image, '/camera/image_raw', qos.IMAGE)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.ex.add_node(self.helper)
+
+    def spin(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.01)
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self.helper.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+def _check_pose_array(arr, poses, robots=(1, 2, 3, 4, 5)):
+    assert arr.header.frame_id == 'arena' and len(arr.poses) == len(robots)
+    for p, (x, y, yaw) in zip(arr.poses, poses):
+        assert math.hypot(p.position.x - x, p.position.y - y) < 2e-3
+        got = 2 * math.atan2(p.orientation.z, p.orientation.w)
+        assert abs((got - yaw + math.pi) % (2 * math.pi) - math.pi) < math.radians(2)
+
+
+def test_image_topic_to_pose_array(gray_camera, rng, tmp_path, ros_domain):
+    cal = tmp_path / 'cam.yaml'
+    save_calibration(gray_camera.calibration, cal)
+    poses = random_poses(5, rng)
+    enc, h, w, step, data = encode_image(gray_camera.render(poses, rng))
+    g = _Graph(ros_domain, [Parameter('calibration_file', value=str(cal)),
+                            Parameter('diagnostics_period_s', value=0.2)])
+    try:
+        sent = 0
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and (len(g.poses) < 3 or not g.diag or not g.robot1):
+            msg = Image(encoding=enc, height=h, width=w, step=step, data=data)
+            msg.header.stamp.sec = 100 + sent
+            g.pub.publish(msg)
+            sent += 1
+            g.spin(0.05)
+        assert len(g.poses) >= 3, f'{len(g.poses)} PoseArrays for {sent} frames'
+        _check_pose_array(g.poses[-1], poses)
+        assert g.poses[-1].header.stamp.sec >= 100
+        r1 = g.robot1[-1]
+        dx, dy = r1.pose.position.x - poses[0, 0], r1.pose.position.y - poses[0, 1]
+        assert math.hypot(dx, dy) < 2e-3
+        status = g.diag[-1].status[0]
+        values = {kv.key: kv.value for kv in status.values}
+        assert status.level == b'\x00' and values['homography'] == 'ok'
+        assert values['heights_corrected'] == 'true' and values['rejected_jumps'] == '0'
+        assert float(values['detection_rate']) == 1.0
+
+        # run-time tracking parameters: range-checked, then handed to the core
+        bad = g.node.set_parameters([Parameter('max_speed_mps', value=-1.0)])[0]
+        assert not bad.successful
+        ok = g.node.set_parameters([Parameter('max_age_s', value=0.25)])[0]
+        assert ok.successful and g.node._tracker.tracker.params.max_age_s == 0.25
+        bad = g.node.set_parameters([Parameter('reacquire_frames', value=0)])[0]
+        assert not bad.successful and 'reacquire_frames' in bad.reason
+        assert g.node._tracker.tracker.params.reacquire_frames == 5
+    finally:
+        g.close()
+
+
+def test_robots_not_seen_are_nan(gray_camera, rng, ros_domain):
+    poses = random_poses(2, rng)
+    enc, h, w, step, data = encode_image(gray_camera.render(poses, rng, robots=[2, 4]))
+    g = _Graph(ros_domain, [Parameter('focal_px', value=gray_camera.settings.focal_px)])
+    try:
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and len(g.poses) < 2:
+            g.pub.publish(Image(encoding=enc, height=h, width=w, step=step, data=data))
+            g.spin(0.05)
+        arr = g.poses[-1]
+        seen = [not math.isnan(p.position.x) for p in arr.poses]
+        assert seen == [False, True, False, True, False]
+        assert math.hypot(arr.poses[1].position.x - poses[0, 0],
+                          arr.poses[1].position.y - poses[0, 1]) < 2e-3   # focal_px: corrected
+        assert g.node._tracker.knows_heights
+    finally:
+        g.close()
+
+
+def test_video_file_source(gray_camera, rng, tmp_path, ros_domain):
+    video = tmp_path / 'run.avi'
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'FFV1'), 10.0, (1920, 1080))
+    assert writer.isOpened()
+    poses = random_poses(5, rng)
+    frame = gray_camera.render(poses, rng)
+    for _ in range(4):
+        writer.write(cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))
+    writer.release()
+    cal = tmp_path / 'cam.yaml'
+    save_calibration(gray_camera.calibration, cal)
+    g = _Graph(ros_domain, [Parameter('source', value='file'),
+                            Parameter('video_file', value=str(video)),
+                            Parameter('file_fps', value=50.0),
+                            Parameter('calibration_file', value=str(cal))])
+    try:
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and len(g.poses) < 4:
+            g.spin(0.05)
+        assert len(g.poses) == 4                        # every frame of the file, no drops
+        _check_pose_array(g.poses[-1], poses)
+    finally:
+        g.close()
+
+
+def test_bad_source_is_refused(ros_domain):
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        with pytest.raises(ValueError, match="source='usb'"):
+            CameraNode(context=ctx, parameter_overrides=[Parameter('source', value='usb')])
+        with pytest.raises(ValueError, match='cannot open file'):
+            CameraNode(context=ctx, parameter_overrides=[
+                Parameter('source', value='file'), Parameter('video_file', value='/nope.avi')])
+        with pytest.raises(ValueError, match='cannot open device'):
+            CameraNode(context=ctx, parameter_overrides=[
+                Parameter('source', value='device'), Parameter('device', value='/dev/nope9')])
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
