@@ -7,7 +7,8 @@
 # Starts the recorder (ros2 bag record -> DIR/bag), trial_monitor, N robot_node processes and the
 # sim_node (or the radio bridge), waits for the monitor's result, stops every process (SIGINT,
 # then SIGTERM, then SIGKILL, each by its process id), prints the result JSON and leaves
-# DIR/result.json, DIR/params.yaml and DIR/logs/<node>.log. If a node dies, the rest are stopped
+# DIR/result.json, DIR/params.yaml, DIR/pids.txt (node name and process id, one a line) and
+# DIR/logs/<node>.log. If a node dies, the rest are stopped
 # and the script exits non-zero naming the node and its last log lines.
 set -uo pipefail
 
@@ -127,14 +128,14 @@ PY
   fi
 } > "$PARAM_FILE" || die "invalid --params file '$PARAMS'"
 
-declare -A PID NAME_OF
+declare -A PID
 ORDER=()
 start() {  # start NAME cmd...
   local name=$1; shift
   "$@" > "$OUT/logs/$name.log" 2>&1 &
   PID[$name]=$!
-  NAME_OF[$!]=$name
   ORDER+=("$name")
+  echo "$name $!" >> "$OUT/pids.txt"
 }
 stop_all() {
   local name pid

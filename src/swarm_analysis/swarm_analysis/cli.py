@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     'calibrate_threshold',
     'similarity',
     'track',
+    'live',
 )
 
 

@@ -105,6 +105,7 @@ class TrialMonitor(Node):
         self.malformed = 0
         self._start_wall = time.monotonic()
         self._last_clock = (-1.0, time.monotonic())
+        self._clock_start = None  # (sim, wall) when /clock was first seen running
 
         self.result_pub = self.create_publisher(TrialResult, '/trial/result', qos.LATCHED)
         self.create_subscription(Arena, '/arena', self._on_arena, qos.LATCHED)
@@ -143,6 +144,8 @@ class TrialMonitor(Node):
         now = self.sim_now()
         if now != self._last_clock[0]:
             self._last_clock = (now, wall)
+            if self._clock_start is None and now > 0:
+                self._clock_start = (now, wall)
         for rid in self.robot_ids:
             heard = self.last_heard.get(rid, self._start_wall)
             if rid not in self.lost and wall - heard > self.lost_timeout_s and now > 0:
@@ -202,6 +205,7 @@ class TrialMonitor(Node):
         res.lost_robots = sorted(self.lost)
         res.parameters_yaml = self._parameters_text()
         self.result = res
+        self.metrics = {k: (v.item() if hasattr(v, 'item') else v) for k, v in m.items()}
         self.result_pub.publish(res)
         self.exit_code = EXIT_STALLED if reason == 'stalled' else (
             EXIT_LOST if self.lost else EXIT_OK)
@@ -247,6 +251,8 @@ class TrialMonitor(Node):
                 'msgs_dropped': st.msgs_dropped if st else 0,
                 'msgs_duplicate': st.msgs_duplicate if st else 0,
                 'malformed_inputs': st.malformed_inputs if st else 0,
+                'samples_missed': st.samples_missed if st else 0,
+                'accel_chunks_lost': st.accel_chunks_lost if st else 0,
             })
         return {
             'trial_id': res.trial_id, 'strategy': res.strategy, 'eta': res.eta,
@@ -254,8 +260,19 @@ class TrialMonitor(Node):
             'end_reason': res.end_reason, 'end_time': now,
             'decision_time': num(res.decision_time), 'accuracy': num(res.accuracy),
             'all_decided': res.all_decided, 'lost_robots': list(res.lost_robots),
+            'n_robots': len(res.robot_ids), 'n_decided': self.metrics.get('n_decided'),
+            'n_correct': self.metrics.get('n_correct'),
             'robots': robots, 'wall_s': time.monotonic() - self._start_wall,
+            'rtf': self._rtf(now),
         }
+
+    def _rtf(self, now: float):
+        """Real-time factor of the trial: sim s per wall s since /clock started running."""
+        if self._clock_start is None:
+            return None
+        sim0, wall0 = self._clock_start
+        wall = time.monotonic() - wall0
+        return (now - sim0) / wall if wall > 0 else None
 
     def write_json(self, path: str, now: float):
         tmp = f'{path}.tmp'

@@ -59,6 +59,7 @@ from swarm_robot.core.robot import Robot
 from swarm_robot.node_utils import descriptor, die_with_parent, plain, spin
 
 TOF_TOPICS = ('tof/center', 'tof/left', 'tof/right')
+MAX_DT_S = 1.0  # longest control step taken at once, s (longer gaps: the sim stalled)
 
 
 def robot_generators(seed: int, robot_index: int) -> dict:
@@ -158,10 +159,12 @@ class RobotNode(Node):
 
     def _tick(self):
         now = self.now_s()
+        # the sim may advance more than one period between two callbacks when this process
+        # falls behind: the walk is timed by the sim time that really passed
         if self._last_tick is None or now <= self._last_tick:
             dt = self.period
         else:
-            dt = min(now - self._last_tick, 4 * self.period)
+            dt = min(now - self._last_tick, MAX_DT_S)
         self._last_tick = now
         res = self.robot.step(now, dt)
         cmd = Twist()

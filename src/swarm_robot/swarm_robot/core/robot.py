@@ -268,5 +268,7 @@ class Robot:
             'msgs_dropped': self.counters.msgs_dropped,
             'msgs_duplicate': self.counters.msgs_duplicate,
             'malformed_inputs': self.counters.malformed_inputs,
+            'samples_missed': self.counters.samples_missed,
+            'accel_chunks_lost': self.counters.accel_chunks_lost,
             'last_energy': self.last_energy,
         }

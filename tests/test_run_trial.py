@@ -1,0 +1,160 @@
+"""System tier: scripts/run_trial.sh end to end, its bag read back with rosbags alone."""
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import time
+
+from procs import ROOT, wait_until
+import pytest
+from rosbags.highlevel import AnyReader
+
+pytestmark = [pytest.mark.system, pytest.mark.slow]
+SCRIPT = ROOT / 'scripts' / 'run_trial.sh'
+FAST = ROOT / 'tests' / 'data' / 'fast_params.yaml'
+
+
+def run_trial(out: Path, *args, timeout=240):
+    env = dict(os.environ)
+    env.pop('ROS_DOMAIN_ID', None)  # the script must choose its own
+    return subprocess.run(['bash', str(SCRIPT), '--out', str(out), *args], env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def read_bag(path: Path):
+    with AnyReader([path]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        msgs = {}
+        for conn, t, raw in reader.messages():
+            msgs.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    return types, msgs, qos
+
+
+@pytest.fixture(scope='module')
+def trial(tmp_path_factory):
+    out = tmp_path_factory.mktemp('trial') / 'run'
+    r = run_trial(out, '--strategy', 'soft', '--fill', '0.48', '--seed', '11', '--robots', '3',
+                  '--t-end', '120', '--rtf', '10', '--params', str(FAST))
+    return out, r
+
+
+def test_script_prints_the_result_and_leaves_the_files(trial):
+    out, r = trial
+    assert r.returncode == 0, r.stderr[-3000:]
+    result = json.loads(r.stdout[r.stdout.index('{'):])
+    assert result == json.loads((out / 'result.json').read_text())
+    assert result['end_reason'] in ('all_decided', 't_end')
+    assert [rb['robot_id'] for rb in result['robots']] == [1, 2, 3]
+    assert (out / 'params.yaml').is_file() and (out / 'bag' / 'metadata.yaml').is_file()
+    names = [line.split()[0] for line in (out / 'pids.txt').read_text().splitlines()]
+    assert set(names) == {'recorder', 'trial_monitor', 'robot_1', 'robot_2', 'robot_3',
+                          'sim_node'}
+    for line in (out / 'pids.txt').read_text().splitlines():
+        pid = int(line.split()[1])
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)  # every process was stopped
+
+
+def test_bag_has_every_topic_with_its_type(trial):
+    out, _ = trial
+    types, msgs, qos = read_bag(out / 'bag')
+    expect = {'/clock': 'rosgraph_msgs/msg/Clock', '/arena': 'swarm_msgs/msg/Arena',
+              '/swarm/broadcast': 'swarm_msgs/msg/Opinion',
+              '/trial/result': 'swarm_msgs/msg/TrialResult',
+              '/sim/poses': 'geometry_msgs/msg/PoseArray'}
+    for i in (1, 2, 3):
+        expect[f'/robot_{i}/state'] = 'swarm_msgs/msg/RobotState'
+        expect[f'/robot_{i}/cmd_vel'] = 'geometry_msgs/msg/Twist'
+        expect[f'/robot_{i}/accel'] = 'swarm_msgs/msg/AccelChunk'
+        expect[f'/robot_{i}/pose_gt'] = 'geometry_msgs/msg/PoseStamped'
+        for s in ('center', 'left', 'right'):
+            expect[f'/robot_{i}/tof/{s}'] = 'sensor_msgs/msg/Range'
+    for topic, msgtype in expect.items():
+        assert types.get(topic) == msgtype, topic
+        assert msgs.get(topic), f'no messages on {topic}'
+    # the broadcast was offered best-effort (reliability 2 in rosbag2's enum), states reliable
+    assert qos['/swarm/broadcast'][0].reliability.value == 2
+    assert qos['/robot_1/state'][0].reliability.value == 1
+
+
+def test_bag_counts_agree_with_what_the_nodes_report(trial):
+    out, _ = trial
+    _, msgs, _ = read_bag(out / 'bag')
+    result = json.loads((out / 'result.json').read_text())
+    heard = {}
+    for m in msgs['/swarm/broadcast']:
+        heard.setdefault(m.sender_id, []).append(m.seq)
+    for rb in result['robots']:
+        rid = rb['robot_id']
+        states = msgs[f'/robot_{rid}/state']
+        last = states[-1]  # the robots run on until they are stopped, after the result
+        seqs = heard.get(rid, [])
+        assert len(set(seqs)) == len(seqs), 'a recorded opinion is duplicated'
+        # best-effort: the recorder may miss an opinion, never invent one
+        assert set(seqs) <= set(range(1, last.msgs_sent + 1))
+        assert len(seqs) >= 0.95 * last.msgs_sent, (rid, len(seqs), last.msgs_sent)
+        assert last.msgs_sent == last.own_observations
+        assert last.alpha + last.beta == 2 + last.own_observations + last.msgs_received
+        # what the monitor reported is one of the states the robot published
+        assert any((s.alpha, s.beta, s.msgs_sent) == (rb['alpha'], rb['beta'], rb['msgs_sent'])
+                   for s in states)
+
+
+def test_result_json_matches_the_trial_result_in_the_bag(trial):
+    out, _ = trial
+    _, msgs, _ = read_bag(out / 'bag')
+    result = json.loads((out / 'result.json').read_text())
+    (res,) = msgs['/trial/result']
+    assert res.end_reason == result['end_reason']
+    assert res.decision_time == pytest.approx(result['decision_time'])
+    assert res.accuracy == pytest.approx(result['accuracy'])
+    assert list(res.decisions) == [rb['decision'] for rb in result['robots']]
+    assert res.strategy == 'soft' and res.seed == 11
+    (arena,) = msgs['/arena']
+    assert res.fill == pytest.approx(arena.fill) and sum(arena.vibrating) == 12
+
+
+def test_bad_arguments_are_named():
+    r = subprocess.run(['bash', str(SCRIPT), '--strategy', 'bold', '--fill', '0.5', '--seed',
+                        '1', '--robots', '5', '--out', '/tmp/never'], capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 2 and "--strategy 'bold' is not allowed" in r.stderr
+    r = subprocess.run(['bash', str(SCRIPT), '--strategy', 'none', '--fill', '1.5', '--seed',
+                        '1', '--robots', '5', '--out', '/tmp/never'], capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 2 and "--fill '1.5'" in r.stderr
+
+
+def test_killing_a_robot_ends_the_trial_with_a_clear_error(tmp_path):
+    out = tmp_path / 'killed'
+    env = dict(os.environ)
+    env.pop('ROS_DOMAIN_ID', None)
+    p = subprocess.Popen(['bash', str(SCRIPT), '--out', str(out), '--strategy', 'none',
+                          '--fill', '0.48', '--seed', '5', '--robots', '3', '--t-end', '300',
+                          '--rtf', '10'], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        pids = out / 'pids.txt'
+        assert wait_until(lambda: pids.is_file() and 'sim_node' in pids.read_text(), 60)
+        log = out / 'logs' / 'robot_2.log'
+        # wait until the trial is running (robot 2 has logged its start and time has passed);
+        # with P* no robot can decide before ~200 s of sim time (theta_o = 85 samples)
+        assert wait_until(lambda: log.is_file() and 'strategy=none' in log.read_text(), 60)
+        time.sleep(2)
+        pid = int(dict(line.split() for line in pids.read_text().splitlines())['robot_2'])
+        os.kill(pid, signal.SIGKILL)
+        stdout, stderr = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode != 0
+    assert "node 'robot_2' died" in stderr
+    result = json.loads((out / 'result.json').read_text())
+    assert result['lost_robots'] == [2]
+    assert result['end_reason'] in ('robots_lost', 't_end')
+    types, msgs, _ = read_bag(out / 'bag')  # still readable
+    assert msgs['/robot_1/state'] and msgs['/trial/result']
