@@ -176,7 +176,8 @@ for i in $(seq 1 "$ROBOTS"); do
   start "robot_$i" ros2 run swarm_robot robot_node "${RA[@]}" -p "robot_id:=$i" -r "__ns:=/robot_$i" -r "__node:=robot_node"
 done
 if [ "$BACKEND" = sim ]; then
-  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR"
+  EXTRA=0; [ "$RECORD" = true ] && EXTRA=1
+  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA"
 else
   start virtual_swarm ros2 run swarm_sim virtual_swarm "${RA[@]}" -p "pty_link:=$OUT/gateway.pty" -p "rtf:=$(as_float "$RTF")" -p "sensor:=$SENSOR"
   start radio_bridge ros2 run swarm_sim radio_bridge "${RA[@]}" -p "port:=$OUT/gateway.pty" -p "publish_clock:=true"

@@ -36,14 +36,13 @@ import time
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 import rclpy
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from swarm_msgs.msg import Arena, RobotState, TrialResult
 from swarm_robot import qos
 from swarm_robot.core.metrics import trial_metrics
+from swarm_robot.node_utils import run_node
 
 EXIT_OK, EXIT_LOST, EXIT_STALLED = 0, 1, 3
 
@@ -282,30 +281,20 @@ class TrialMonitor(Node):
         os.replace(tmp, path)
 
 
+def _until_result(node: TrialMonitor) -> int:
+    while rclpy.ok() and node.result is None:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    if node.result is None:
+        return EXIT_OK
+    # let the latched result reach late subscribers (the recorder) before leaving
+    end = time.monotonic() + 0.5
+    while rclpy.ok() and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return node.exit_code
+
+
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    code = EXIT_OK
-    try:
-        node = TrialMonitor()
-        while rclpy.ok() and node.result is None:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        if node.result is not None:
-            # let the latched result reach late subscribers (recorder) before leaving
-            end = time.monotonic() + 0.5
-            while rclpy.ok() and time.monotonic() < end:
-                rclpy.spin_once(node, timeout_sec=0.05)
-            code = node.exit_code
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        print(f'trial_monitor: {exc}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node('trial_monitor', TrialMonitor, args, loop=_until_result)
 
 
 if __name__ == '__main__':

@@ -80,3 +80,38 @@ def spin(node) -> None:
             raise
     finally:
         ex.shutdown()
+
+
+def run_node(name: str, factory, args=None, loop=None, on_exit=None) -> int:
+    """The Jazzy main() of every node of the project (STYLE.md 9), written once.
+
+    ``factory()`` builds the node after ``rclpy.init``; ``loop(node)`` runs it (default:
+    ``spin``) and may return an exit code; ``on_exit(node)`` runs before the node is destroyed
+    (a last log line). Ctrl-C and SIGTERM end it cleanly; a bad parameter ends it with one line
+    on stderr naming it, and exit code 2.
+    """
+    import sys
+
+    import rclpy
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException
+
+    die_with_parent()
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        code = (loop or spin)(node) or 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:
+        print(f'{name}: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            if on_exit is not None:
+                on_exit(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

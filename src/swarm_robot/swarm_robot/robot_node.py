@@ -43,9 +43,6 @@ import sys
 from geometry_msgs.msg import Twist
 import numpy as np
 from rcl_interfaces.msg import ParameterType
-import rclpy
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Range
@@ -56,7 +53,7 @@ from swarm_robot.core import rng
 from swarm_robot.core.params import config_from_dict, config_to_dict, param_specs, preset, PRESETS
 from swarm_robot.core.rng import child_seed, Streams
 from swarm_robot.core.robot import Robot
-from swarm_robot.node_utils import descriptor, die_with_parent, plain, spin
+from swarm_robot.node_utils import descriptor, plain, run_node
 
 TOF_TOPICS = ('tof/center', 'tof/left', 'tof/right')
 MAX_DT_S = 1.0  # longest control step taken at once, s (longer gaps: the sim stalled)
@@ -197,23 +194,7 @@ class RobotNode(Node):
 
 
 def main(args=None):
-    die_with_parent()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = RobotNode()
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        print(f'robot_node: {exc}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node('robot_node', RobotNode, args)
 
 
 if __name__ == '__main__':
