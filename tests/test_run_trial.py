@@ -158,3 +158,27 @@ def test_killing_a_robot_ends_the_trial_with_a_clear_error(tmp_path):
     assert result['end_reason'] in ('robots_lost', 't_end')
     types, msgs, _ = read_bag(out / 'bag')  # still readable
     assert msgs['/robot_1/state'] and msgs['/trial/result']
+
+
+def test_the_bag_reads_as_sample_records_for_the_analyses(trial):
+    """A recorded live trial is one more source of SampleRecords (issue 9): one sample per own
+    observation of each robot, positions from the ground truth, usable as either side of the
+    similarity measures."""
+    from swarm_analysis.core.realdata import load_records
+
+    out, _ = trial
+    _, msgs, _ = read_bag(out / 'bag')
+    rec = load_records(out / 'bag')
+    for rid in (1, 2, 3):
+        last = msgs[f'/robot_{rid}/state'][-1]
+        mine = rec.robot == rid
+        assert mine.sum() == last.own_observations
+        assert rec.obs[mine].sum() == last.own_positive
+    assert ((rec.x > 0) & (rec.x < 1) & (rec.y > 0) & (rec.y < 1)).all()
+    r = subprocess.run(['swarm-analysis', 'similarity', '--real', str(out / 'bag'), '--sim',
+                        str(out / 'bag'), '--json'], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    sim = json.loads(r.stdout)
+    assert sim['r_time_between_samples'] == pytest.approx(1.0)
+    assert sim['r_distance_between_samples'] == pytest.approx(1.0)

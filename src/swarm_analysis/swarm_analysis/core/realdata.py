@@ -27,9 +27,13 @@ Readers:
   its threshold is what the calibration estimates.
 - ``read_records`` / ``write_records``: our own tidy file (CSV or Parquet) with the columns
   above plus a ``run_name`` column; that is what simulated and live runs are saved as.
-- ``load_records``: either of the two CSV layouts (or Parquet) by looking at the header.
-  TODO(bags): rosbag2 folders (``metadata.yaml``) recorded by our ``recorder`` go here as well,
-  via ``rosbags``, once the RobotState message and the recorder exist.
+- ``read_bag_records``: a rosbag2 folder of a live trial (scripts/run_trial.sh): one sample
+  per increase of a robot's ``RobotState.own_observations``, with its ``last_energy``, the
+  observation (whether ``own_positive`` rose), alpha / beta / belief, and the robot's pose at
+  that time from ``/robot_<i>/pose_gt`` (the sim's ground truth) or, failing that,
+  ``/robot_<i>/pose_tracked`` (the overhead tracker); time is the bag's (sim) time.
+- ``load_records``: any of these, by looking at the path (a folder with metadata.yaml is a
+  bag) and the header.
 - ``read_world``: world.txt (vibrating tiles as ``col,row`` lines) -> bool grid [row, col].
 """
 
@@ -259,8 +263,7 @@ def load_records(path: str | Path, run_name: str | None = None, size_m: float = 
     path = Path(path)
     if path.is_dir():
         if (path / 'metadata.yaml').exists():
-            raise ValueError(f'{path}: reading rosbag2 recordings is not implemented yet '
-                             '(TODO: recorder + RobotState reader)')
+            return read_bag_records(path, run_name, size_m, tiles_per_side)
         raise FileNotFoundError(f'{path}: a folder, not a samples file')
     if not path.exists():
         raise FileNotFoundError(f'{path}: no such file')
@@ -273,6 +276,64 @@ def load_records(path: str | Path, run_name: str | None = None, size_m: float = 
         return read_records(path, size_m, tiles_per_side)
     raise ValueError(f'{path}: neither the real-swarm CSV nor our sample-record layout '
                      f'(header: {list(header)[:8]})')
+
+
+def read_bag_records(path: str | Path, run_name: str | None = None, size_m: float = 1.0,
+                     tiles_per_side: int = 5) -> SampleRecords:
+    """The vibration samples of a recorded live trial (see the module docstring)."""
+    import re
+
+    from swarm_analysis.core.bagio import read_messages
+
+    path = Path(path)
+    state_re = re.compile(r'^/robot_(\d+)/state$')
+    pose_re = re.compile(r'^/robot_(\d+)/pose_(gt|tracked)$')
+    poses: dict[tuple[int, str], list] = {}
+    states: dict[int, list] = {}
+    for rec in read_messages(path):
+        m = state_re.match(rec.topic)
+        if m:
+            states.setdefault(int(m.group(1)), []).append(rec.message)
+            continue
+        m = pose_re.match(rec.topic)
+        if m:
+            st = rec.message.header.stamp
+            p = rec.message.pose.position
+            poses.setdefault((int(m.group(1)), m.group(2)), []).append(
+                (st.sec + st.nanosec * 1e-9, p.x, p.y))
+    cols: dict[str, list] = {k: [] for k in ('robot', 't', 'x', 'y', 'energy', 'obs', 'alpha',
+                                             'beta', 'belief')}
+    for rid, seq in sorted(states.items()):
+        track = poses.get((rid, 'gt')) or poses.get((rid, 'tracked'))
+        if not track:
+            raise ValueError(f'{path}: robot {rid} has states but no /robot_{rid}/pose_gt '
+                             'or pose_tracked: its samples have no position')
+        track = np.array(sorted(track))
+        prev_n, prev_pos = 0, 0
+        for s in seq:
+            if s.own_observations <= prev_n:
+                continue
+            t = s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
+            k = int(np.clip(np.searchsorted(track[:, 0], t, side='right') - 1, 0,
+                            len(track) - 1))
+            cols['robot'].append(rid)
+            cols['t'].append(t)
+            cols['x'].append(track[k, 1])
+            cols['y'].append(track[k, 2])
+            cols['energy'].append(s.last_energy)
+            cols['obs'].append(1 if s.own_positive > prev_pos else 0)
+            cols['alpha'].append(s.alpha)
+            cols['beta'].append(s.beta)
+            cols['belief'].append(s.belief)
+            prev_n, prev_pos = s.own_observations, s.own_positive
+    if not cols['t']:
+        raise ValueError(f'{path}: no robot states with observations in this bag')
+    return SampleRecords.from_columns(
+        robot=np.array(cols['robot'], dtype=np.int32), t=np.array(cols['t']),
+        x=np.array(cols['x']), y=np.array(cols['y']), energy=np.array(cols['energy']),
+        obs=np.array(cols['obs'], dtype=np.int8), alpha=np.array(cols['alpha']),
+        beta=np.array(cols['beta']), belief=np.array(cols['belief']),
+        run_names=(run_name or path.name,), size_m=size_m, tiles_per_side=tiles_per_side)
 
 
 def read_world(path: str | Path, tiles_per_side: int = 5) -> np.ndarray:
