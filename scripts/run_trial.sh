@@ -5,11 +5,12 @@
 #                        [--rtf R] [--t-end T] --out DIR [options]
 #
 # Starts the recorder (ros2 bag record -> DIR/bag), trial_monitor, N robot_node processes and the
-# sim_node (or the radio bridge), waits for the monitor's result, stops every process (SIGINT,
-# then SIGTERM, then SIGKILL, each by its process id), prints the result JSON and leaves
-# DIR/result.json, DIR/params.yaml, DIR/pids.txt (node name and process id, one a line) and
-# DIR/logs/<node>.log. If a node dies, the rest are stopped
-# and the script exits non-zero naming the node and its last log lines.
+# sim_node (or, --backend bridge, radio_bridge and the virtual_swarm it talks to over a pty, or
+# real robots at --port; the arena is then DIR/world.txt), waits for the monitor's result, stops
+# every process (SIGINT, then SIGTERM, then SIGKILL, each by its process id), prints the result
+# JSON and leaves DIR/result.json, DIR/params.yaml, DIR/pids.txt (node name and process id, one
+# a line) and DIR/logs/<node>.log. If a node dies, the rest are stopped and the script exits
+# non-zero naming the node and its last log lines.
 set -uo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -20,13 +21,14 @@ usage: run_trial.sh --strategy none|positive|soft --fill F --seed S --robots N -
                     [--eta E] [--rtf R] [--t-end T] [--preset paper|rugbotsim]
                     [--params FILE.yaml] [--sensor ideal|accelerometer] [--loss P]
                     [--lockstep] [--backend sim|bridge] [--no-record] [--domain ID]
-                    [--timeout S]
+                    [--timeout S] [--camera] [--port DEV] [--world FILE] [--radio-loss P]
   --strategy   information sharing: none (u-), positive (u+), soft (u^s)
   --eta        soft-feedback eta (default 1000)
   --fill       fraction of vibrating tiles, 0..1 (rounded to whole tiles)
   --seed       trial seed (pattern, start poses, motor offsets, robot streams)
   --robots     number of robots, 1..100
-  --rtf        sim real-time factor (default 20); ignored with --lockstep
+  --rtf        real-time factor (sim default 20; ignored with --lockstep; bridge default 1, the
+               virtual robots and the bridge's /clock both run at it)
   --t-end      trial time limit, s of sim time (default 1200)
   --out        output folder (created; must not hold a previous trial)
   --preset     robot parameter preset (default paper)
@@ -34,10 +36,18 @@ usage: run_trial.sh --strategy none|positive|soft --fill F --seed S --robots N -
   --sensor     sim accelerometer model: ideal (clean, tile under the centre) or accelerometer
   --loss       broadcast drop probability applied by each receiving robot, 0..1 (default 0)
   --lockstep   the sim waits for every robot each step instead of free-running
-  --backend    sim (default) or bridge (radio_bridge + virtual robots over a pty)
+  --backend    sim (default) or bridge: radio_bridge + virtual_swarm (virtual robots and their
+               gateway on a pty, driven by the simulated arena), or real robots with --port
   --no-record  do not record a bag
   --domain     ROS_DOMAIN_ID (default: random in 1..101)
   --timeout    wall-clock limit of the whole trial, s (default 1800)
+  --camera     the sim renders the overhead camera and camera_node tracks the robots in it
+               (/tracker/poses, /robot_<i>/pose_tracked); sim backend only, keep --rtf low
+  --port       bridge backend with real robots: the radio gateway's serial device (no
+               virtual_swarm; --rtf must be 1; --world is required)
+  --world      bridge backend: world.txt of the arena (published on /arena by the bridge);
+               default: the pattern sim_node draws from --seed and --fill
+  --radio-loss bridge backend, virtual robots: per-attempt radio loss probability (default 0)
 USAGE
 }
 
@@ -48,6 +58,7 @@ as_float() { case "$1" in *[.eE]*) echo "$1" ;; *) echo "$1.0" ;; esac; }  # ROS
 
 STRATEGY="" ETA=1000 FILL="" SEED="" ROBOTS="" RTF=20 T_END=1200 OUT="" PRESET=paper
 PARAMS="" SENSOR=ideal LOSS=0 LOCKSTEP=false BACKEND=sim RECORD=true DOMAIN="" TIMEOUT=1800
+CAMERA=false PORT="" WORLD="" RADIO_LOSS=0 RTF_SET=false
 while [ $# -gt 0 ]; do
   case "$1" in
     --strategy) STRATEGY="${2:-}"; shift 2 ;;
@@ -55,7 +66,7 @@ while [ $# -gt 0 ]; do
     --fill) FILL="${2:-}"; shift 2 ;;
     --seed) SEED="${2:-}"; shift 2 ;;
     --robots) ROBOTS="${2:-}"; shift 2 ;;
-    --rtf) RTF="${2:-}"; shift 2 ;;
+    --rtf) RTF="${2:-}"; RTF_SET=true; shift 2 ;;
     --t-end) T_END="${2:-}"; shift 2 ;;
     --out) OUT="${2:-}"; shift 2 ;;
     --preset) PRESET="${2:-}"; shift 2 ;;
@@ -67,6 +78,10 @@ while [ $# -gt 0 ]; do
     --no-record) RECORD=false; shift ;;
     --domain) DOMAIN="${2:-}"; shift 2 ;;
     --timeout) TIMEOUT="${2:-}"; shift 2 ;;
+    --camera) CAMERA=true; shift ;;
+    --port) PORT="${2:-}"; shift 2 ;;
+    --world) WORLD="${2:-}"; shift 2 ;;
+    --radio-loss) RADIO_LOSS="${2:-}"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) usage >&2; die "unknown argument '$1'" ;;
   esac
@@ -83,7 +98,22 @@ is_num "$LOSS" && awk "BEGIN{exit !($LOSS >= 0 && $LOSS <= 1)}" || die "--loss '
 case "$PRESET" in paper|rugbotsim) ;; *) die "--preset '$PRESET' is not allowed: use paper or rugbotsim" ;; esac
 case "$SENSOR" in ideal|accelerometer) ;; *) die "--sensor '$SENSOR' is not allowed: use ideal or accelerometer" ;; esac
 case "$BACKEND" in sim|bridge) ;; *) die "--backend '$BACKEND' is not allowed: use sim or bridge" ;; esac
+[ "$CAMERA" = false ] || [ "$BACKEND" = sim ] || die "--camera needs --backend sim (sim_node renders the frames)"
 is_int "$TIMEOUT" || die "--timeout '$TIMEOUT' is not allowed: give whole seconds"
+if [ "$BACKEND" = bridge ]; then
+  [ "$RTF_SET" = true ] || RTF=1
+  [ "$LOCKSTEP" = false ] || die "--lockstep needs --backend sim (the bridge runs in real time)"
+  is_num "$RADIO_LOSS" && awk "BEGIN{exit !($RADIO_LOSS >= 0 && $RADIO_LOSS <= 1)}" || die "--radio-loss '$RADIO_LOSS' is not allowed: give a number in [0, 1]"
+  awk "BEGIN{exit !($RTF >= 0.1 && $RTF <= 10)}" || die "--rtf '$RTF' is not allowed with --backend bridge: give a number in [0.1, 10]"
+  [ -z "$WORLD" ] || [ -f "$WORLD" ] || die "--world '$WORLD': no such file"
+  if [ -n "$PORT" ]; then
+    [ -e "$PORT" ] || die "--port '$PORT': no such device"
+    [ -n "$WORLD" ] || die "--port needs --world FILE: the physical arena's vibrating tiles (world.txt)"
+    awk "BEGIN{exit !($RTF == 1)}" || die "--rtf '$RTF' is not allowed with --port: real robots run in real time (1)"
+  fi
+else
+  [ -z "$PORT$WORLD" ] && [ "$RADIO_LOSS" = 0 ] || die "--port, --world and --radio-loss need --backend bridge"
+fi
 [ -n "$OUT" ] || die "--out DIR is required"
 [ -z "$PARAMS" ] || [ -f "$PARAMS" ] || die "--params '$PARAMS': no such file"
 if [ -e "$OUT/result.json" ] || [ -e "$OUT/bag" ]; then die "--out '$OUT' already holds a trial: choose a new folder"; fi
@@ -127,6 +157,26 @@ for key, value in data.items():
 PY
   fi
 } > "$PARAM_FILE" || die "invalid --params file '$PARAMS'"
+
+# bridge backend: the arena is a world.txt file (for real robots, the physical arena's); the
+# bridge announces it on /arena, the virtual robots' World uses it
+if [ "$BACKEND" = bridge ]; then
+  WORLD_FILE="$OUT/world.txt"
+  if [ -n "$WORLD" ]; then
+    cp "$WORLD" "$WORLD_FILE" || die "cannot copy --world '$WORLD'"
+  else
+    python - "$SEED" "$FILL" "$ROBOTS" "$WORLD_FILE" <<'PY' || die "cannot write $WORLD_FILE"
+import sys
+from swarm_sim.core.arena import save_world
+from swarm_sim.core.world import trial_setup, WorldConfig
+seed, fill, n, path = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+save_world(trial_setup(seed, 0, WorldConfig(n_robots=n, fill=fill)).pattern, path)  # sim_node's
+PY
+  fi
+fi
+
+# compile (or load from the cache) the core's kernels once, not in every node at the same time
+python -c 'from swarm_sim.core.live import warm_up; warm_up()' || die "the core does not load (see above)"
 
 declare -A PID
 ORDER=()
@@ -172,15 +222,25 @@ fi
 start trial_monitor ros2 run swarm_analysis trial_monitor "${RA[@]}" \
   -p "robot_ids:=[$ROBOT_IDS]" -p "output:=$OUT/result.json" -p "trial_id:=$(basename "$OUT")" \
   -p "parameters_file:=$PARAM_FILE"
+if [ "$CAMERA" = true ]; then  # before the sim, so that it sees the first frames
+  start camera_node ros2 run swarm_tracker camera_node "${RA[@]}" -p "camera_info_topic:=/camera/camera_info" \
+    -p "qos_overrides./camera/image_raw.subscription.reliability:=reliable"  # 2 MB frames: see swarm_tracker/qos.py
+fi
 for i in $(seq 1 "$ROBOTS"); do
   start "robot_$i" ros2 run swarm_robot robot_node "${RA[@]}" -p "robot_id:=$i" -r "__ns:=/robot_$i" -r "__node:=robot_node"
 done
 if [ "$BACKEND" = sim ]; then
   EXTRA=0; [ "$RECORD" = true ] && EXTRA=1
-  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA"
+  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA" -p "camera:=$CAMERA"
 else
-  start virtual_swarm ros2 run swarm_sim virtual_swarm "${RA[@]}" -p "pty_link:=$OUT/gateway.pty" -p "rtf:=$(as_float "$RTF")" -p "sensor:=$SENSOR"
-  start radio_bridge ros2 run swarm_sim radio_bridge "${RA[@]}" -p "port:=$OUT/gateway.pty" -p "publish_clock:=true"
+  # the bridge publishes /clock (trial time) and /arena, so every other node runs as in a sim trial
+  if [ -z "$PORT" ]; then
+    PORT="$OUT/gateway.pty"
+    start virtual_swarm ros2 run swarm_sim virtual_swarm "${RA[@]}" -p "pty_link:=$PORT" -p "rtf:=$(as_float "$RTF")" \
+      -p "sensor:=$SENSOR" -p "world_file:=$WORLD_FILE" -p "radio_loss:=$(as_float "$RADIO_LOSS")"
+  fi
+  start radio_bridge ros2 run swarm_sim radio_bridge "${RA[@]}" -p "port:=$PORT" -p "publish_clock:=true" \
+    -p "time_scale:=$(as_float "$RTF")" -p "world_file:=$WORLD_FILE"
 fi
 
 deadline=$(( $(date +%s) + TIMEOUT ))

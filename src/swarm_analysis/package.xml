@@ -26,6 +26,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pyarrow</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- cma and ray have no rosdep keys: they come from requirements.txt (pip) -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

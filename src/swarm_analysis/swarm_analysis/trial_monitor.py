@@ -145,8 +145,11 @@ class TrialMonitor(Node):
             self._last_clock = (now, wall)
             if self._clock_start is None and now > 0:
                 self._clock_start = (now, wall)
+        # a robot can only be lost once the clock runs (the sim starts it when every robot is
+        # up); one never heard counts from then, not from this node's start
+        running_since = self._clock_start[1] if self._clock_start is not None else wall
         for rid in self.robot_ids:
-            heard = self.last_heard.get(rid, self._start_wall)
+            heard = max(self.last_heard.get(rid, running_since), running_since)
             if rid not in self.lost and wall - heard > self.lost_timeout_s and now > 0:
                 self.lost.add(rid)
                 self.get_logger().error(

@@ -87,7 +87,7 @@ def test_from_columns_and_select():
 def test_load_records_rejects_unknown(tmp_path):
     (tmp_path / 'bag').mkdir()
     (tmp_path / 'bag' / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
-    with pytest.raises(ValueError, match='rosbag2'):
+    with pytest.raises(ValueError, match='not a readable rosbag2 folder'):
         load_records(tmp_path / 'bag')
     other = tmp_path / 'other.csv'
     other.write_text('a,b\n1,2\n')

@@ -290,7 +290,12 @@ def read_bag_records(path: str | Path, run_name: str | None = None, size_m: floa
     pose_re = re.compile(r'^/robot_(\d+)/pose_(gt|tracked)$')
     poses: dict[tuple[int, str], list] = {}
     states: dict[int, list] = {}
-    for rec in read_messages(path):
+    try:
+        messages = list(read_messages(path))
+    except Exception as exc:  # rosbags raises its own errors, and KeyError on bad metadata
+        raise ValueError(f'{path}: not a readable rosbag2 folder ({type(exc).__name__}: '
+                         f'{exc})') from exc
+    for rec in messages:
         m = state_re.match(rec.topic)
         if m:
             states.setdefault(int(m.group(1)), []).append(rec.message)

@@ -272,3 +272,20 @@ class Robot:
             'accel_chunks_lost': self.counters.accel_chunks_lost,
             'last_energy': self.last_energy,
         }
+
+
+def warm_up() -> None:
+    """Run every compiled path of a robot once, so its kernels are compiled and cached.
+
+    Scripts call this once before starting many robot nodes, which would otherwise all compile
+    the same kernels at the same moment after a change to the core.
+    """
+    from .params import preset
+    cfg = preset('paper')
+    r = Robot(1, cfg, Streams.from_seed(0, 1), Streams.from_seed(1, 1),
+              np.random.default_rng(2))
+    r.on_tof(0, 0.01, 1.0)
+    r.on_accel(0.0, 350.0, np.zeros(350), np.zeros(350), np.full(350, 9.81), seq=1)
+    r.on_opinion(2, 1, 1, 0.0)
+    for k in range(1, 61):
+        r.step(k * 0.05, 0.05)

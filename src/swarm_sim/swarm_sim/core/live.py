@@ -148,3 +148,14 @@ class LiveSim:
             ay = np.zeros((n, k))
             az = np.broadcast_to(az, (n, k)).copy()
         return AccelChunkOut(t0, rate, ax, ay, az)
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the kernels of a robot and of the live world."""
+    from swarm_robot.core.robot import warm_up as warm_robot
+    warm_robot()
+    sim = LiveSim(WorldConfig(n_robots=2))
+    sim.reset(0)
+    for _ in range(3):
+        sim.step(np.array([[0.05, 0.0], [0.0, 1.0]]))
+    sim.world.tof()
