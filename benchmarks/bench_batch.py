@@ -24,21 +24,26 @@ import numpy as np
 
 
 def speed(args) -> int:
-    from swarm_analysis.commands.bench import _pin, measure
-    _pin(0)
+    import os
+
+    from swarm_analysis.commands.bench import _pin, measure, warm_up
+    _pin(args.cpu)
+    warm = warm_up()
+    load = os.getloadavg()[0]
     print('| trials | dt s | robot-steps/s (wall) | robot-steps/CPU-s | sim-s/s | wall s | '
-          'CPU s | mean decision time s | CPU us/step: tof, walk, drive, events |')
+          'CPU s | mean decision time s | wall s: setup, trial loop, records |')
     print('|---:|---:|---:|---:|---:|---:|---:|---:|---|')
     for n in args.trials:
         r = measure(n, args.dt, args.t_end, args.seed, 0.48, args.strategy)
         pr = r['profile_s']
-        per = ', '.join(f'{pr[k] / r["steps"] * 1e6:.0f}' for k in ('tof', 'walk', 'drive',
-                                                                    'events'))
+        per = ', '.join(f'{pr[k]:.3f}' for k in ('setup', 'kernel', 'records'))
         print(f'| {n} | {args.dt:g} | {r["robot_steps_per_s"]:.3e} | '
               f'{r["robot_steps_per_cpu_s"]:.3e} | {r["sim_seconds_per_s"]:.0f} | '
               f'{r["wall_s"]:.2f} | {r["cpu_s"]:.2f} | {r["mean_decision_time_s"]:.0f} | '
               f'{per} |', flush=True)
-    print(f'\nmachine: {r["machine"]}')
+    print(f'\nmachine: {r["machine"]}; pinned to CPU {args.cpu}; warm-up (kernel loading, '
+          f'belief table) {warm:.2f} s; load average before {load:.2f}, after '
+          f'{os.getloadavg()[0]:.2f}')
     return 0
 
 
@@ -86,6 +91,7 @@ def main(argv=None) -> int:
     s.add_argument('--t-end', type=float, default=1200.0)
     s.add_argument('--seed', type=int, default=1)
     s.add_argument('--strategy', default='none')
+    s.add_argument('--cpu', type=int, default=1, help='pin to this CPU (default 1)')
     s.set_defaults(func=speed)
     t = sub.add_parser('dt-table')
     t.add_argument('--trials', type=int, default=1000)

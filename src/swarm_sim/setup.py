@@ -25,6 +25,7 @@ setup(
         'console_scripts': [
             'radio_bridge = swarm_sim.radio_bridge:main',
             'sim_node = swarm_sim.sim_node:main',
+            'virtual_swarm = swarm_sim.virtual_swarm:main',
         ],
     },
 )

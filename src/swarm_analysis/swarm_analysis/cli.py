@@ -18,6 +18,12 @@ COMMAND_MODULES = (
     'similarity',
     'track',
     'live',
+    'run',
+    'compare',
+    'sweep',
+    'pso',
+    'reproduce',
+    'figures',
 )
 
 

@@ -7,9 +7,16 @@ wheel commands, refreshed so the robot's dead-man timer never fires while the PC
 A missing or unplugged port is retried every ``reconnect_s``; a robot that falls silent is
 reported on /radio/link. The node holds no protocol logic: BridgeEndpoint does that.
 
-The bridge runs on wall time (there is no /clock with real robots): run the robot nodes with
-``use_sim_time:=false`` next to it. Stamps are the receiver-clock times of the samples, from
-the robot's IMU tick counter through a minimum-delay clock filter.
+Time. The bridge is a time source, never a /clock follower (use_sim_time is forced false).
+By default it stamps in wall (system) time and publishes no /clock: run the robot nodes with
+``use_sim_time:=false`` next to it. With ``publish_clock`` (what scripts/run_trial.sh does) it
+publishes /clock itself, as sim_node does, in *trial time*: seconds since it first connected to
+the gateway, times ``time_scale``. Every stamp is then in trial time, so the robot nodes,
+trial_monitor and the recorder run on ``use_sim_time:=true`` exactly as in a simulated trial.
+/clock starts once every robot has been heard (or ``wait_for_robots_s`` after the node
+started) and then runs on, also while the gateway is unplugged. ``time_scale`` != 1 is for
+virtual robots only (virtual_swarm at the same ``rtf``). Stamps are the receiver-clock times of
+the samples, from the robot's IMU tick counter through a minimum-delay clock filter.
 
 Publications (robot i in 1..n_robots):
     /robot_<i>/accel (swarm_msgs/AccelChunk, sensor QoS): one chunk per radio packet (13
@@ -28,6 +35,9 @@ Publications (robot i in 1..n_robots):
         gateway': connected, port, connects, frames_ok, frames_bad and per reason, tx_dropped).
     /radio/raw_frames (swarm_msgs/RadioFrame, reliable, depth 2000) if record_raw: every chunk
         read (direction RX, valid = it decoded) or written (TX), COBS form without delimiters.
+    /clock (rosgraph_msgs/Clock) if publish_clock: trial time, every 1 / clock_hz s.
+    /arena (swarm_msgs/Arena, transient-local) if world_file: the physical arena's tile map
+        (a world.txt file), f* and seed 0 (read from a file); latched.
 Subscriptions:
     /robot_<i>/cmd_vel (geometry_msgs/Twist, reliable): linear.x m/s, angular.z rad/s.
 Parameters (read-only unless noted; ranges enforced):
@@ -51,10 +61,18 @@ Parameters (read-only unless noted; ranges enforced):
     autostart (bool, default true): send Start on connection and to robots that report idle.
     stop_on_exit (bool, default true): send Stop to every robot when the node shuts down.
     record_raw (bool, default true): publish /radio/raw_frames.
+    publish_clock (bool, default false): publish /clock and stamp in trial time (see Time).
+    clock_hz (double, 1..1000, default 100.0): /clock rate.
+    time_scale (double, 0.1..10, default 1.0): trial seconds per wall second; only with
+        publish_clock, for virtual robots at the same rtf.
+    wait_for_robots_s (double, 0..3600, default 20.0): /clock starts when every robot has been
+        heard, or this long after the start.
+    world_file (string, default ''): world.txt of the arena, published on /arena.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
 import queue
 import sys
@@ -63,20 +81,25 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
+import numpy as np
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Range
 import serial
 
-from swarm_msgs.msg import AccelChunk, RadioFrame
+from swarm_msgs.msg import AccelChunk, Arena, RadioFrame
 from swarm_robot import qos
 from swarm_robot.node_utils import die_with_parent, plain
 from swarm_sim.core import protocol as P
+from swarm_sim.core.arena import ArenaParams, load_world
 
 TOF_NAMES = ('center', 'left', 'right')
 TOF_FOV_RAD = math.radians(27.0)
@@ -117,6 +140,42 @@ PARAMS = [
     ('record_raw', _T.PARAMETER_BOOL, 'publish /radio/raw_frames', None, None, True),
 ]
 RUNTIME = {'cmd_timeout_s', 'silent_after_s', 'lost_after_s'}
+# the node's own time keeping and arena (not protocol parameters): name, type, description,
+# lo, hi; all read-only
+CLOCK_PARAMS = [
+    ('publish_clock', _T.PARAMETER_BOOL, 'publish /clock in trial time', None, None),
+    ('clock_hz', _T.PARAMETER_DOUBLE, '/clock rate, Hz', 1.0, 1000.0),
+    ('time_scale', _T.PARAMETER_DOUBLE, 'trial s per wall s (virtual robots only)', 0.1, 10.0),
+    ('wait_for_robots_s', _T.PARAMETER_DOUBLE, 'longest wait for every robot before /clock '
+     'starts, s', 0.0, 3600.0),
+    ('world_file', _T.PARAMETER_STRING, 'world.txt of the arena for /arena', None, None),
+]
+
+
+@dataclass(frozen=True)
+class ClockParams:
+    """How radio_bridge keeps time and which arena it announces (parameters of these names)."""
+
+    publish_clock: bool = False
+    clock_hz: float = 100.0
+    time_scale: float = 1.0
+    wait_for_robots_s: float = 20.0
+    world_file: str = ''
+
+    def __post_init__(self):
+        for name, lo, hi in (('clock_hz', 1.0, 1000.0), ('time_scale', 0.1, 10.0),
+                             ('wait_for_robots_s', 0.0, 3600.0)):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f'{name}={v} is out of range: must be in [{lo:g}, {hi:g}]')
+        if self.time_scale != 1.0 and not self.publish_clock:
+            raise ValueError(f'time_scale={self.time_scale} is not allowed without '
+                             'publish_clock: wall-clock stamps run at the rate of the wall')
+
+
+def to_time(t: float):
+    """A builtin_interfaces/Time of ``t`` seconds (clamped at 0)."""
+    return Time(nanoseconds=max(0, int(round(t * 1e9)))).to_msg()
 
 
 def _kv(key: str, value) -> KeyValue:
@@ -129,13 +188,27 @@ class RadioBridge(Node):
     """The bridge node; see the module docstring for its ROS API."""
 
     def __init__(self, **kwargs):
+        # a time source: it never follows a /clock, whatever a shared parameter file says
+        kwargs['parameter_overrides'] = [p for p in kwargs.get('parameter_overrides', [])
+                                         if p.name != 'use_sim_time']
+        kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=False))
         super().__init__('radio_bridge', **kwargs)
+        self._created = time.monotonic()
+        self._mono0: float | None = None         # trial time 0: the first connection
         defaults = P.BridgeParams()
         for name, ptype, desc, lo, hi, ro in PARAMS:
             self.declare_parameter(name, getattr(defaults, name),
                                    plain(name, ptype, desc, lo, hi, read_only=ro))
         self.cfg = P.BridgeParams(**{name: self.get_parameter(name).value
                                      for name, *_ in PARAMS})
+        cdef = ClockParams()
+        for name, ptype, desc, lo, hi in CLOCK_PARAMS:
+            self.declare_parameter(name, getattr(cdef, name), plain(name, ptype, desc, lo, hi))
+        self.clock_cfg = ClockParams(**{name: self.get_parameter(name).value
+                                        for name, *_ in CLOCK_PARAMS})
+        self.arena = (self._load_arena(self.clock_cfg.world_file)
+                      if self.clock_cfg.world_file else None)
+        self.clock_started = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
         cfg = self.cfg
         self.ids = cfg.robot_ids
@@ -161,6 +234,13 @@ class RadioBridge(Node):
         self._raw_lock = threading.Lock()
         self.raw_pub = (self.create_publisher(RadioFrame, '/radio/raw_frames', RAW_FRAMES)
                         if cfg.record_raw else None)
+        if self.arena is not None:
+            self.arena_pub = self.create_publisher(Arena, '/arena', qos.LATCHED)
+            self.arena_pub.publish(self.arena)
+        if self.clock_cfg.publish_clock:
+            self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
+            self.create_timer(1.0 / self.clock_cfg.clock_hz, self._publish_clock,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         self.create_timer(1.0 / cfg.link_hz, self._publish_link)
         if cfg.ping_hz > 0:
@@ -176,8 +256,29 @@ class RadioBridge(Node):
                                         daemon=True)
         self._reader.start()
         self._writer.start()
-        self.get_logger().info(f'{len(self.ids)} robots on {cfg.port}, accel {cfg.accel_mode} '
-                               f'/ {cfg.accel_gate}, ToF {cfg.tof_hz} Hz')
+        self.get_logger().info(
+            f'{len(self.ids)} robots on {cfg.port}, accel {cfg.accel_mode} / {cfg.accel_gate}, '
+            f'ToF {cfg.tof_hz} Hz, '
+            + (f'/clock in trial time x{self.clock_cfg.time_scale:g}'
+               if self.clock_cfg.publish_clock else 'wall-clock stamps')
+            + (f', arena f={self.arena.fill:.2f} from {self.clock_cfg.world_file}'
+               if self.arena is not None else ''))
+
+    def _load_arena(self, path: str) -> Arena:
+        """The Arena message of a world.txt file (ValueError naming the file if it is bad)."""
+        a = ArenaParams()
+        try:
+            pattern = load_world(path, a)
+        except OSError as e:
+            raise ValueError(f'world_file={path!r} cannot be read: {e.strerror}') from None
+        msg = Arena()
+        msg.header.frame_id = 'arena'
+        msg.size_m = float(a.size_m)
+        msg.tiles_per_side = int(a.tiles_per_side)
+        msg.vibrating = [int(v) for v in pattern.astype(np.uint8).reshape(-1)]
+        msg.fill = float(pattern.mean())
+        msg.seed = 0
+        return msg
 
     # --- parameters ----------------------------------------------------------------------
 
@@ -194,11 +295,37 @@ class RadioBridge(Node):
 
     # --- time ----------------------------------------------------------------------------
 
-    def _stamp(self, t_mono: float):
-        """ROS time (this node's clock) of a monotonic-clock instant."""
+    def now(self) -> float:
+        """The bridge's protocol clock, s: trial time (monotonic seconds since the first
+        connection to the gateway, times time_scale; 0 before it). Every time handed to the
+        endpoint and the command hold is on it."""
+        if self._mono0 is None:
+            return 0.0
+        return (time.monotonic() - self._mono0) * self.clock_cfg.time_scale
+
+    def _stamp(self, t: float):
+        """The ROS stamp of protocol-clock instant ``t``: the trial time itself with
+        publish_clock, else this node's (wall) clock then."""
+        if self.clock_cfg.publish_clock:
+            return to_time(t)
         now = self.get_clock().now().nanoseconds
-        ns = now - int(round((time.monotonic() - t_mono) * 1e9))
+        ns = now - int(round((self.now() - t) * 1e9))
         return Time(nanoseconds=max(ns, 0)).to_msg()
+
+    def _publish_clock(self) -> None:
+        if not self.clock_started:
+            with self._lock:
+                heard = all(link.last_heard is not None
+                            for link in self.endpoint.links.values())
+            waited = time.monotonic() - self._created >= self.clock_cfg.wait_for_robots_s
+            if not (heard or waited):
+                return
+            self.clock_started = True
+            self.get_logger().info(f'/clock starts at t={self.now():.3f} s ('
+                                   + ('every robot heard' if heard else 'not every robot '
+                                      f'heard within {self.clock_cfg.wait_for_robots_s} s')
+                                   + ')')
+        self._publish(self.clock_pub, ClockMsg(clock=to_time(self.now())))
 
     # --- downlink (executor thread) ------------------------------------------------------
 
@@ -216,13 +343,13 @@ class RadioBridge(Node):
                                       throttle_duration_sec=5.0)
             return
         with self._lock:
-            self.hold.set(robot_id, v, w, time.monotonic())
+            self.hold.set(robot_id, v, w, self.now())
         self._downlink()
 
     def _downlink(self) -> None:
         if not self.connected:
             return
-        now = time.monotonic()
+        now = self.now()
         with self._lock:
             frames = []
             if self.cfg.autostart:
@@ -238,7 +365,7 @@ class RadioBridge(Node):
     def _ping(self) -> None:
         if not self.connected:
             return
-        now = time.monotonic()
+        now = self.now()
         with self._lock:
             frames = [self.endpoint.ping(i, now) for i in self.ids]
         for f in frames:
@@ -256,13 +383,15 @@ class RadioBridge(Node):
                                           f'{self.cfg.reconnect_s} s',
                                           throttle_duration_sec=30.0)
             return False
+        if self._mono0 is None:
+            self._mono0 = time.monotonic()    # nothing was timed before: trial time starts now
         with self._port_lock:
             self._port = port
         self.decoder.reset()
         with self._lock:
             self.connects += 1
             self.endpoint.forget_starts()
-            self.hold.resend_all(time.monotonic())
+            self.hold.resend_all(self.now())
         self.connected = True
         self.get_logger().info(f'connected to {self.cfg.port} (connection {self.connects})')
         return True
@@ -297,7 +426,7 @@ class RadioBridge(Node):
                 continue
             if data:
                 try:
-                    self._on_bytes(data, time.monotonic())
+                    self._on_bytes(data, self.now())
                 except Exception as e:  # a bug must not silently end the reader thread
                     self.get_logger().error(f'dropped {len(data)} bytes: {e!r}',
                                             throttle_duration_sec=5.0)
@@ -326,7 +455,7 @@ class RadioBridge(Node):
             return False
         with self._lock:
             self.tx_written += 1
-        self._raw(RadioFrame.DIRECTION_TX, wire[1:-1], True, time.monotonic())
+        self._raw(RadioFrame.DIRECTION_TX, wire[1:-1], True, self.now())
         return True
 
     # --- uplink (reader thread) ----------------------------------------------------------
@@ -391,9 +520,9 @@ class RadioBridge(Node):
     # --- link report (executor thread) ---------------------------------------------------
 
     def _publish_link(self) -> None:
-        now = time.monotonic()
+        now = self.now()
         arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.header.stamp = self._stamp(now)
         with self._lock:
             reports = self.endpoint.link_report(now)
             cfg = self.cfg

@@ -17,6 +17,18 @@ Publications:
     /robot_<i>/pose_gt (geometry_msgs/PoseStamped) and /sim/poses (geometry_msgs/PoseArray,
         ordered by robot): ground truth, arena frame 'arena' (m, yaw about z), every
         pose_period_s.
+    /camera/image_raw (sensor_msgs/Image, mono8) and /camera/camera_info
+        (sensor_msgs/CameraInfo), only with camera:=true; QoS swarm_tracker.qos.IMAGE_OUT
+        (reliable, depth 1: it serves camera_node's best-effort subscription, but a 2 MB frame
+        arrives reliably only to a reliable one, so run_trial.sh --camera sets camera_node's
+        qos_overrides./camera/image_raw.subscription.reliability:=reliable): the overhead
+        camera's frame of the arena, its corner markers and the robots with their markers
+        (swarm_tracker.core.render.SyntheticCamera, pooled sensor noise), rendered after the
+        step at sim time t from the poses of that step and stamped t, every camera_period_s;
+        frame_id camera_frame_id. The CameraInfo (same stamp) carries the exact intrinsics
+        (plumb_bob, no distortion): camera_node takes it with
+        camera_info_topic:=/camera/camera_info. With camera_period_s a multiple of
+        pose_period_s, every frame stamp is also a pose_gt stamp.
 Subscriptions:
     /robot_<i>/cmd_vel (geometry_msgs/Twist, reliable): linear.x m/s, angular.z rad/s; held
         until the next one.
@@ -28,13 +40,33 @@ Parameters (read-only):
         0.05): physics step, s; rtf (double, default 20.0): target real-time factor;
         lockstep (bool, default false); accel_chunk_s (double, default 0.1); tof_period_s
         (double, default 0.05); pose_period_s (double, default 0.1); wait_for_robots_s (double,
-        default 20.0); lockstep_timeout_s (double, default 2.0): wall s to wait for a robot in
+        default 20.0): wall s to wait, before the first step, until every robot's cmd_vel is
+        published, every /robot_<i>/state has 1 + extra_subscribers subscribers and
+        /swarm/broadcast n_robots + extra_subscribers; extra_subscribers (int, default 0):
+        listeners besides the robots and the monitor (1 when a recorder runs);
+        lockstep_timeout_s (double, default 2.0): wall s to wait for a robot in
         lock-step before stepping without it; t_stop (double, default 0 = never): stop stepping
         at this sim time.
+    camera (bool, default false): render and publish the overhead camera. The camera
+        parameters below are declared only with camera:=true (swarm_tracker is imported only
+        then, so a sim without a camera pays nothing for it); their defaults are
+        swarm_tracker's RenderSettings():
+    camera_period_s (double, (0, 3600], default 0.5): sim s between frames (the first frame
+        at the first step); camera_config_file (string, default ''): tracker/arena YAML of the
+        markers drawn ('' = swarm_tracker's config/arena.yaml, robots 1..5; more robots need a
+        file with a marker each, as camera_node's config_file); camera_width_px,
+        camera_height_px (int, default 1920, 1080): frame size; camera_focal_px (double,
+        default 1350.0); camera_blur_sigma_px (double, [0, 50], default 0.8): optics;
+        camera_noise_sigma (double, [0, 100], default 3.0): sensor noise, grey levels;
+        camera_frame_id (string, default 'camera'). The noise comes from the trial's seed
+        (child_seed(seed, 0, CAMERA_STREAM)). A 1080p frame costs ~12 ms to render (more on a
+        loaded machine) plus ~2 MB to send: keep rtf / camera_period_s to a few frames per wall
+        second.
 """
 
 from __future__ import annotations
 
+import array
 import math
 import sys
 import time
@@ -43,23 +75,23 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist
 import numpy as np
 from rcl_interfaces.msg import ParameterType
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import Range
+from sensor_msgs.msg import CameraInfo, Image, Range
 
 from swarm_msgs.msg import AccelChunk, Arena
 from swarm_robot import qos
-from swarm_robot.node_utils import die_with_parent, plain, spin
+from swarm_robot.node_utils import plain, run_node
 from swarm_sim.core.live import ACCEL_MODELS, LiveSim
 from swarm_sim.core.world import WorldConfig
 
 TOF_NAMES = ('center', 'left', 'right')
 TOF_FOV_RAD = math.radians(27.0)
+# seed stream of the camera's sensor noise: child_seed(seed, 0, CAMERA_STREAM), next after
+# swarm_robot.core.rng's kinds (PATTERN .. TOF = 0 .. 7)
+CAMERA_STREAM = 8
 
 
 def to_time(t: float) -> Time:
@@ -94,6 +126,8 @@ class SimNode(Node):
              0.001, 10.0),
             ('wait_for_robots_s', 20.0, P.PARAMETER_DOUBLE,
              'wall s to wait for the robots before starting', 0.0, 3600.0),
+            ('extra_subscribers', 0, P.PARAMETER_INTEGER,
+             'subscribers besides robots and monitor to wait for (1: a recorder)', 0, 100),
             ('lockstep_timeout_s', 2.0, P.PARAMETER_DOUBLE,
              'lock-step: wall s to wait for a robot', 0.01, 3600.0),
             ('t_stop', 0.0, P.PARAMETER_DOUBLE, 'stop at this sim time (0 = never), s',
@@ -113,8 +147,15 @@ class SimNode(Node):
         self.rtf = float(g('rtf'))
         self.lockstep = bool(g('lockstep'))
         self.wait_for_robots_s = float(g('wait_for_robots_s'))
+        self.extra_subscribers = int(g('extra_subscribers'))
         self.lockstep_timeout_s = float(g('lockstep_timeout_s'))
         self.t_stop = float(g('t_stop'))
+        self.declare_parameter('camera', False, plain(
+            'camera', P.PARAMETER_BOOL, 'render and publish the overhead camera'))
+        self.camera = None
+        self.camera_render_s = 0.0
+        if g('camera'):
+            self._setup_camera()
 
         self.cmd = np.zeros((self.n, 2))
         self.cmd_count = np.zeros(self.n, dtype=np.int64)
@@ -146,6 +187,74 @@ class SimNode(Node):
             f'{self.n} robots, seed {self.seed}, f={self.sim.world.pattern.mean():.2f}, '
             f'dt={self.dt} s, ' + ('lock-step' if self.lockstep else f'rtf {self.rtf}'))
 
+    def _setup_camera(self):
+        """Declare the camera parameters and build the camera (swarm_tracker, lazily)."""
+        from swarm_robot.core.rng import child_seed
+        from swarm_tracker import qos as tracker_qos
+        from swarm_tracker.core.config import load_config
+        from swarm_tracker.core.render import RenderSettings
+        from swarm_tracker.core.sim_camera import SimCamera
+
+        P = ParameterType
+        d = RenderSettings()
+        decl = [
+            ('camera_period_s', 0.5, P.PARAMETER_DOUBLE, 'camera frame period, sim s',
+             1e-6, 3600.0),
+            ('camera_config_file', '', P.PARAMETER_STRING,
+             "tracker/arena YAML of the markers ('' = swarm_tracker's)", None, None),
+            ('camera_width_px', d.width, P.PARAMETER_INTEGER, 'frame width, px', 16, 20000),
+            ('camera_height_px', d.height, P.PARAMETER_INTEGER, 'frame height, px', 16, 20000),
+            ('camera_focal_px', d.focal_px, P.PARAMETER_DOUBLE, 'focal length, px', 1.0, 1e6),
+            ('camera_blur_sigma_px', d.blur_sigma_px, P.PARAMETER_DOUBLE,
+             'Gaussian blur sigma, px', 0.0, 50.0),
+            ('camera_noise_sigma', d.noise_sigma, P.PARAMETER_DOUBLE,
+             'sensor noise sigma, grey levels', 0.0, 100.0),
+            ('camera_frame_id', 'camera', P.PARAMETER_STRING, 'frame_id of the images',
+             None, None),
+        ]
+        for name, default, ptype, desc, lo, hi in decl:
+            self.declare_parameter(name, default, plain(name, ptype, desc, lo, hi))
+        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        settings = RenderSettings(
+            width=int(g('camera_width_px')), height=int(g('camera_height_px')),
+            focal_px=float(g('camera_focal_px')), blur_sigma_px=float(g('camera_blur_sigma_px')),
+            noise_sigma=float(g('camera_noise_sigma')), color=False, noise_mode='pooled')
+        noise = np.random.default_rng(child_seed(self.seed, 0, CAMERA_STREAM))
+        self.camera = SimCamera(load_config(g('camera_config_file') or None), settings,
+                                float(g('camera_period_s')), noise, range(1, self.n + 1),
+                                self.sim.world.pattern)
+        self._camera_frame_id = g('camera_frame_id')
+        info = self.camera.camera_info()
+        self._camera_info = CameraInfo(
+            width=info.width, height=info.height, distortion_model=info.distortion_model,
+            d=list(info.d), k=list(info.k), r=list(info.r), p=list(info.p))
+        self._camera_info.header.frame_id = self._camera_frame_id
+        self.image_pub = self.create_publisher(Image, '/camera/image_raw', tracker_qos.IMAGE_OUT)
+        self.info_pub = self.create_publisher(CameraInfo, '/camera/camera_info',
+                                              tracker_qos.IMAGE_OUT)
+        self.get_logger().info(
+            f'camera: {settings.width}x{settings.height} mono8, focal {settings.focal_px} px, '
+            f'every {self.camera.period_s} s of sim time on /camera/image_raw')
+
+    def _publish_frame(self, t: float, stamp):
+        """Render the robots at their poses of this step and publish image and camera_info."""
+        w0 = time.monotonic()
+        f = self.camera.frame(t, self.sim.world.poses)
+        msg = Image()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self._camera_frame_id
+        msg.height, msg.width, msg.step = f.height, f.width, f.step
+        msg.encoding = f.encoding
+        msg.is_bigendian = 0
+        # an array.array is taken as is; bytes would be checked value by value (~0.1 s / 2 MB)
+        data = array.array('B')
+        data.frombytes(f.data)
+        msg.data = data
+        self.image_pub.publish(msg)
+        self._camera_info.header.stamp = stamp
+        self.info_pub.publish(self._camera_info)
+        self.camera_render_s += time.monotonic() - w0
+
     def _publish_arena(self):
         w = self.sim.world
         msg = Arena()
@@ -173,8 +282,13 @@ class SimNode(Node):
         return bool((self.cmd_count >= self.steps).all())
 
     def _robots_ready(self) -> bool:
-        return all(self.count_publishers(f'/robot_{i}/cmd_vel') > 0
-                   for i in range(1, self.n + 1))
+        """Every robot is up, and every listener that must not miss its first messages (the
+        monitor on each state, ``extra_subscribers`` more such as a recorder) has subscribed."""
+        extra = self.extra_subscribers
+        return (all(self.count_publishers(f'/robot_{i}/cmd_vel') > 0
+                    and self.count_subscribers(f'/robot_{i}/state') >= 1 + extra
+                    for i in range(1, self.n + 1))
+                and self.count_subscribers('/swarm/broadcast') >= self.n + extra)
 
     def _tick(self):
         now = time.monotonic()
@@ -212,6 +326,8 @@ class SimNode(Node):
             self._publish_tof(stamp)
         if out.poses_due:
             self._publish_poses(stamp)
+        if self.camera is not None and self.camera.due(out.time):
+            self._publish_frame(out.time, stamp)
 
     def _publish_accel(self, a):
         self.chunk_seq += 1
@@ -265,28 +381,18 @@ class SimNode(Node):
         return self.sim.time / max(1e-9, time.monotonic() - self._wall_start)
 
 
+def _report(node: SimNode):
+    node.get_logger().info(
+        f'stopped at t={node.sim.time:.2f} s after {node.steps} steps, achieved rtf '
+        f'{node.achieved_rtf():.1f}, late lock-step steps {node.late_steps}, '
+        f'malformed commands {node.malformed}'
+        + (f', camera frames {node.camera.frames} '
+           f'({1e3 * node.camera_render_s / max(1, node.camera.frames):.1f} ms wall each to '
+           'render and publish)' if node.camera is not None else ''))
+
+
 def main(args=None):
-    die_with_parent()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = SimNode()
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        print(f'sim_node: {exc}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.get_logger().info(
-                f'stopped at t={node.sim.time:.2f} s after {node.steps} steps, achieved rtf '
-                f'{node.achieved_rtf():.1f}, late lock-step steps {node.late_steps}, '
-                f'malformed commands {node.malformed}')
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node('sim_node', SimNode, args, on_exit=_report)
 
 
 if __name__ == '__main__':

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from swarm_robot.core.params import preset
+from swarm_sim.core import sensors
 from swarm_sim.core.arena import flat_tile_index
 from swarm_sim.core.batch import run_batch
 from swarm_sim.core.radio import RadioParams
@@ -139,3 +140,95 @@ def test_dt_convergence_small():
         for b in means:
             se = np.hypot(means[a][1], means[b][1])
             assert abs(means[a][0] - means[b][0]) < 3 * se
+
+
+# -- one config per trial, the compiled trial loop's pauses, the kernels' compilation ----------
+
+def _mixed_configs():
+    a = _cfg('none')
+    b = _cfg('soft', theta_o=12, gamma0_ms=3000.0, tau_ms=1500.0, theta_c_mm=80.0)
+    c = _cfg('positive', theta_o=30)
+    c = dataclasses.replace(c, receive=dataclasses.replace(c.receive, policy='fifo3'))
+    return [a, b, c]
+
+
+def test_one_config_per_trial_equals_separate_batches():
+    cfgs = _mixed_configs()
+    trials = list(range(12))
+    per_trial = [cfgs[j % 3] for j in trials]
+    radio = RadioParams(drop_prob=0.1)
+    mixed = run_batch(per_trial, 6, trials, WORLD, radio, t_end=120)
+    for k, cfg in enumerate(cfgs):
+        mine = [j for j in trials if j % 3 == k]
+        alone = run_batch(cfg, 6, mine, WORLD, radio, t_end=120)
+        assert _same(alone.records, [mixed.records[j] for j in mine])
+        assert all(r['strategy'] == cfg.strategy.strategy for r in alone.records)
+    # and as a tuple; a single config in a list is the same as the config itself
+    assert _same(run_batch(tuple(per_trial), 6, trials, WORLD, radio, t_end=120).records,
+                 mixed.records)
+    assert _same(run_batch([cfgs[0]] * 2, 6, 2, WORLD, t_end=60).records,
+                 run_batch(cfgs[0], 6, 2, WORLD, t_end=60).records)
+
+
+def test_config_sequence_must_match_the_trials():
+    with pytest.raises(ValueError, match='3 configs for 2 trials'):
+        run_batch(_mixed_configs(), 1, 2, WORLD, t_end=1)
+    with pytest.raises(ValueError, match=r'robot_cfg\[1\]'):
+        run_batch([_cfg(), 'paper'], 1, 2, WORLD, t_end=1)
+
+
+def test_refills_log_growth_and_pauses_change_nothing(monkeypatch):
+    import swarm_sim.core.batch as batch
+    cfg = _cfg('soft', theta_o=15)
+    radio = RadioParams(drop_prob=0.2, ge_mean_bad_s=2.0, dup_prob=0.05)
+    world = WorldConfig(dt=0.05, tof=dataclasses.replace(WORLD.tof, noise_sd_mm=3.0))
+    ref = run_batch(cfg, 9, 6, world, radio, t_end=200, log_samples=True)
+    monkeypatch.setattr(batch, 'WALK_BUFFER', 4)
+    monkeypatch.setattr(batch, 'STREAM_BUFFER', 4)
+    monkeypatch.setattr(batch, 'MAX_STEPS_PER_CALL', 37)
+    monkeypatch.setattr(batch, 'LOG_PER_ROW', (0, 0))       # the logs start (nearly) empty
+    small = run_batch(cfg, 9, 6, world, radio, t_end=200, log_samples=True)
+    assert _same(small.records, ref.records)
+    assert sum(len(r['decision_changes']) for r in ref.records) > 10
+
+
+class _PythonGamma(sensors.GammaSensor):
+    """The gamma model called from Python (a subclass is not run inside the trial loop)."""
+
+
+class _PythonIdeal(sensors.IdealSensor):
+    """The ideal model called from Python."""
+
+
+@pytest.mark.parametrize('name,cls', [('gamma', _PythonGamma), ('ideal', _PythonIdeal)])
+def test_sensor_inside_the_trial_loop_equals_the_python_model(monkeypatch, name, cls):
+    # the in-loop sensor (kernels.ideal_obs / gamma_energy) gives what the model's observe
+    # gives when the loop pauses for Python at every sample (the accelerometer's path)
+    monkeypatch.setitem(sensors.SENSOR_MODELS, name + '_py', cls)
+    cfg = _cfg('soft', theta_o=10)
+    a = run_batch(cfg, 4, 5, WorldConfig(dt=0.05, sensor=name), t_end=150)
+    b = run_batch(cfg, 4, 5, WorldConfig(dt=0.05, sensor=name + '_py'), t_end=150)
+    assert _same(a.records, b.records)
+    assert b.profile['python'] > 0 and sum(r['n_decided'] for r in a.records) > 0
+
+
+def test_accelerometer_sensor_batch_independent():
+    cfg = _cfg('none', theta_o=5)
+    world = WorldConfig(dt=0.05, sensor='accelerometer')
+    big = run_batch(cfg, 2, 4, world, t_end=20)
+    alone = run_batch(cfg, 2, [2], world, t_end=20)
+    assert _same(alone.records[0], big.records[2])
+    assert big.records[2]['robot_n_own'][0] > 3
+
+
+def test_each_kernel_is_compiled_for_one_signature():
+    # the numpy-level API and the batch engine call every kernel with the same types, so a
+    # process compiles (or loads) each once; a second signature means a second compile
+    from swarm_robot.core import kernels as rk
+    from swarm_sim.core import batch_kernel, kernels as sk
+    run_batch(_mixed_configs(), 1, 3, WORLD, RadioParams(drop_prob=0.1), t_end=30)
+    for mod in (rk, sk, batch_kernel):
+        for name, obj in vars(mod).items():
+            sigs = getattr(obj, 'signatures', None)
+            if sigs is not None:
+                assert len(sigs) <= 1, (mod.__name__, name, sigs)

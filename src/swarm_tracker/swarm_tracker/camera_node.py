@@ -7,8 +7,16 @@ blocking. Image-topic frames are processed in the subscription callback.
 
 Subscriptions:
     <image_topic> (sensor_msgs/Image, only when source = 'topic'; QoS qos.IMAGE: best effort,
-        depth 1). Encodings: mono8, bgr8, rgb8, bgra8, rgba8, 8UC1/3/4, mono16, 16UC1,
-        yuv422 (UYVY), yuv422_yuy2 (YUYV). The header stamp is the frame time.
+        depth 1; history, depth and reliability may be overridden with ROS 2's QoS override
+        parameters, e.g. qos_overrides./camera/image_raw.subscription.reliability:=reliable,
+        which frames above ~0.5 MB need with Fast DDS: see qos.py). Encodings: mono8, bgr8,
+        rgb8, bgra8, rgba8, 8UC1/3/4, mono16, 16UC1, yuv422 (UYVY), yuv422_yuy2 (YUYV). The
+        header stamp is the frame time.
+    <camera_info_topic> (sensor_msgs/CameraInfo, only when camera_info_topic is set and no
+        calibration_file is given; QoS qos.IMAGE): the camera's intrinsics and distortion
+        (plumb_bob or rational_polynomial; an all-zero K = uncalibrated, then focal_px or the
+        config file's camera.focal_px apply). Frames are skipped until the first one arrives;
+        a changed one replaces the calibration (the homography is refitted).
 
 Publications (QoS qos.POSES: reliable, depth 10, unless noted):
     /tracker/poses (geometry_msgs/PoseArray): after every frame, one pose per configured robot
@@ -21,8 +29,9 @@ Publications (QoS qos.POSES: reliable, depth 10, unless noted):
         ``diagnostics_period_s``: one status 'swarm_tracker: camera_node' with frame_rate_hz,
         detection_rate (robot markers found / configured, last 5 s), rejected_jumps (total),
         frames, unknown_ids (total), homography (ok / missing), homography_rms_px,
-        heights_corrected, and per robot age_s; level STALE without frames for 2 s, ERROR
-        without a homography, WARN below 50 % detection, else OK.
+        heights_corrected, camera_info (unused / waiting / received), frames_skipped (frames
+        dropped while waiting for camera_info), and per robot age_s; level STALE without
+        frames for 2 s, ERROR without a homography, WARN below 50 % detection, else OK.
 
 Parameters (read-only unless noted):
     source (string, 'topic'): 'topic' | 'device' | 'file'.
@@ -39,6 +48,8 @@ Parameters (read-only unless noted):
         ideal camera (principal point at the image centre, no distortion), which enables the
         marker-height correction; 0 = the config file's camera.focal_px. The synthetic camera's
         is RenderSettings.focal_px (1350 by default).
+    camera_info_topic (string, ''): take the calibration from this CameraInfo topic (e.g.
+        '/camera/camera_info', which sim_node publishes with camera:=true); '' = none.
     frame_id (string, 'arena'): frame of the published poses.
     poll_rate_hz (double, 100.0 Hz, [1, 1000]): how often the reader thread's frame is polled.
     diagnostics_period_s (double, 1.0 s, [0.1, 60]).
@@ -69,11 +80,12 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.time import Time
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CameraInfo, Image
 
 from swarm_tracker import qos
-from swarm_tracker.core.calibration import load_calibration
+from swarm_tracker.core.calibration import calibration_from_camera_info, load_calibration
 from swarm_tracker.core.config import CameraParams, load_config, TrackingParams
 from swarm_tracker.core.image import image_to_gray
 from swarm_tracker.core.pipeline import ArenaTracker, FrameResult
@@ -189,6 +201,9 @@ class CameraNode(Node):
                                    "camera calibration file ('' = none)", T.STRING)
         focal_px = declare('focal_px', 0.0, "ideal camera focal length, px (0 = the config's)",
                            T.DOUBLE, floating_point_range=_float_range(0.0, 1e6))
+        info_topic = declare('camera_info_topic', '',
+                             "sensor_msgs/CameraInfo topic of the calibration ('' = none)",
+                             T.STRING)
         self._frame_id = declare('frame_id', 'arena', 'frame_id of the published poses',
                                  T.STRING)
         poll_hz = declare('poll_rate_hz', 100.0, 'reader-thread poll rate, Hz', T.DOUBLE,
@@ -220,6 +235,10 @@ class CameraNode(Node):
         self._unknown_total = 0
         self._last_frame: float | None = None
         self._last_result: FrameResult | None = None
+        # camera_info: 'unused' (no topic, or a calibration file wins), 'waiting', 'received'
+        self._info_state = 'waiting' if info_topic and not calibration_file else 'unused'
+        self._info_key: tuple | None = None
+        self._skipped = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._pub_poses = self.create_publisher(PoseArray, '/tracker/poses', qos.POSES)
@@ -228,9 +247,13 @@ class CameraNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, '/tracker/diagnostics',
                                                qos.DIAGNOSTICS)
         self._reader: _Reader | None = None
+        if self._info_state == 'waiting':
+            self.create_subscription(CameraInfo, info_topic, self._on_camera_info, qos.IMAGE)
         if source == 'topic':
             self._hardware = image_topic
-            self.create_subscription(Image, image_topic, self._on_image, qos.IMAGE)
+            self.create_subscription(
+                Image, image_topic, self._on_image, qos.IMAGE,
+                qos_overriding_options=QoSOverridingOptions.with_default_policies())
         else:
             self._reader = self._open_capture(source, device, video_file, cap_w, cap_h,
                                               file_fps, loop_file)
@@ -239,7 +262,8 @@ class CameraNode(Node):
         self.get_logger().info(
             f'tracking {len(self._robots)} robots from {source} {self._hardware!r}; '
             f'calibration: {calibration_file or "none"}; heights corrected: '
-            f'{calib is not None or cfg.camera.focal_px is not None}')
+            f'{calib is not None or cfg.camera.focal_px is not None}'
+            + (f'; waiting for {info_topic}' if self._info_state == 'waiting' else ''))
 
     # ------------------------------------------------------------------ sources
     def _open_capture(self, source, device, video_file, cap_w, cap_h, file_fps, loop):
@@ -265,6 +289,23 @@ class CameraNode(Node):
         reader.start()
         return reader
 
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        key = (msg.width, msg.height, msg.distortion_model, tuple(msg.d), tuple(msg.k))
+        if key == self._info_key:
+            return
+        try:
+            calib = calibration_from_camera_info(*key)
+        except ValueError as exc:
+            self.get_logger().error(f'unusable camera_info: {exc}', throttle_duration_sec=5.0)
+            return
+        self._info_key = key
+        self._info_state = 'received'
+        self._tracker.set_calibration(calib)
+        self.get_logger().info(
+            'camera_info: ' + ('uncalibrated (all-zero K)' if calib is None else
+                               f'{msg.width}x{msg.height}, fx={msg.k[0]:.1f}, '
+                               f'fy={msg.k[4]:.1f}, {msg.distortion_model}'))
+
     def _on_image(self, msg: Image) -> None:
         try:
             gray = image_to_gray(msg.encoding, msg.height, msg.width, msg.step, msg.data,
@@ -289,6 +330,9 @@ class CameraNode(Node):
 
     # ------------------------------------------------------------------ tracking and output
     def _process(self, frame: np.ndarray, t: float, stamp) -> None:
+        if self._info_state == 'waiting':
+            self._skipped += 1
+            return
         result = self._tracker.process(frame, t)
         now = self.get_clock().now().nanoseconds * 1e-9
         self._last_frame = now
@@ -330,6 +374,8 @@ class CameraNode(Node):
         level, message = health(self._stats, h is not None, t, self._last_frame)
         if self._reader is not None and self._reader.finished:
             message = 'video file finished'
+        elif self._info_state == 'waiting':
+            message = 'waiting for camera_info'
         values = {
             'frame_rate_hz': f'{self._stats.frame_rate_hz():.2f}',
             'detection_rate': f'{self._stats.detection_rate():.3f}',
@@ -339,6 +385,8 @@ class CameraNode(Node):
             'homography': 'ok' if h is not None else 'missing',
             'homography_rms_px': f'{h.rms_px:.3f}' if h is not None else 'nan',
             'heights_corrected': str(self._tracker.knows_heights).lower(),
+            'camera_info': self._info_state,
+            'frames_skipped': str(self._skipped),
         }
         if self._reader is not None:
             values['read_failures'] = str(self._reader.failures)

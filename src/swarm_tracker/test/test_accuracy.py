@@ -163,3 +163,17 @@ def replace_size(calib, size):
 
 def test_default_config_is_the_one_rendered(cfg):
     assert cfg == TrackerConfig()
+
+
+def test_after_a_gap_in_the_frames_the_whole_frame_is_searched(cfg, gray_camera, rng):
+    # every track older than max_age_s leaves no window to search: the next frame is searched
+    # whole (not only at the next full_search_every-th frame), so the robots are found at once
+    trk = ArenaTracker(cfg, gray_camera.calibration)
+    poses = random_poses(5, rng)
+    frame = gray_camera.render(poses, rng)
+    first = trk.process(frame, 0.0)
+    second = trk.process(frame, 0.1)
+    assert first.full_search and not second.full_search
+    late = trk.process(frame, 0.1 + 2 * cfg.tracking.max_age_s)
+    assert late.full_search and late.detected_robots == ROBOTS
+    assert max(_errors(late, poses, ROBOTS)[0]) < 2.0

@@ -162,3 +162,39 @@ def test_bad_source_is_refused(ros_domain):
     finally:
         rclpy.try_shutdown(context=ctx)
 
+
+
+def test_calibration_from_the_camera_info_topic(gray_camera, rng, ros_domain):
+    from sensor_msgs.msg import CameraInfo
+
+    from swarm_tracker.core.calibration import camera_info_fields
+
+    poses = random_poses(3, rng)
+    enc, h, w, step, data = encode_image(gray_camera.render(poses, rng, robots=[1, 2, 3]))
+    g = _Graph(ros_domain, [Parameter('camera_info_topic', value='/camera/camera_info'),
+                            Parameter('diagnostics_period_s', value=0.2)])
+    info_pub = g.helper.create_publisher(CameraInfo, '/camera/camera_info', qos.IMAGE_OUT)
+    try:
+        # frames before any camera_info are skipped, not tracked without the intrinsics
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and g.node._skipped < 2:
+            g.pub.publish(Image(encoding=enc, height=h, width=w, step=step, data=data))
+            g.spin(0.05)
+        assert g.node._skipped >= 2 and not g.poses
+        g.spin(0.3)
+        values = {kv.key: kv.value for kv in g.diag[-1].status[0].values}
+        assert values['camera_info'] == 'waiting' and int(values['frames_skipped']) >= 2
+        f = camera_info_fields(gray_camera.calibration)
+        info = CameraInfo(width=f.width, height=f.height, distortion_model=f.distortion_model,
+                          d=list(f.d), k=list(f.k), r=list(f.r), p=list(f.p))
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and len(g.poses) < 2:
+            info_pub.publish(info)
+            g.spin(0.05)
+            g.pub.publish(Image(encoding=enc, height=h, width=w, step=step, data=data))
+            g.spin(0.05)
+        assert len(g.poses) >= 2 and g.node._tracker.knows_heights
+        _check_pose_array(g.poses[-1], poses)
+        assert all(math.isnan(p.position.x) for p in g.poses[-1].poses[3:])
+    finally:
+        g.close()

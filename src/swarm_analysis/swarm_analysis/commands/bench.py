@@ -7,7 +7,9 @@ machine may be shared: robot_steps_per_cpu_s is the rate per second of this proc
 CPU time). With ``--json`` one JSON
 object per count and line, e.g.
 ``{"robot_steps_per_s": ..., "sim_seconds_per_s": ..., "trials": 480, "dt": 0.05, ...}``.
-The process is pinned to one CPU (``--cpu``) so the numbers are one core's.
+The process is pinned to one CPU (``--cpu``) so the numbers are one core's. A one-trial
+warm-up batch runs first (loading the compiled kernels, building the belief table); its time
+is reported as ``warmup_s`` and not counted in the rates.
 """
 
 from __future__ import annotations
@@ -76,6 +78,20 @@ def measure(trials: int, dt: float, t_end: float = 1200.0, seed: int = 1, fill: 
     return out
 
 
+def warm_up() -> float:
+    """Run a one-trial, one-second batch (kernel loading, belief table); return its wall s."""
+    import time
+
+    from swarm_robot.core.params import preset
+    from swarm_sim.core.batch import run_batch
+    from swarm_sim.core.world import WorldConfig
+    t0 = time.perf_counter()
+    run_batch(preset('paper'), 0, 1, WorldConfig(), t_end=1.0)
+    from swarm_robot.core.belief import integer_table
+    integer_table().ensure(integer_table().n_max)
+    return time.perf_counter() - t0
+
+
 def _pin(cpu: int | None) -> None:
     if cpu is None or not hasattr(os, 'sched_setaffinity'):
         return
@@ -91,13 +107,16 @@ def run(args: argparse.Namespace) -> int:
     if not (1e-4 <= args.dt <= 0.2):
         raise ValueError(f'--dt {args.dt} is out of range: must be in [0.0001, 0.2]')
     _pin(args.cpu)
+    warm = warm_up()
     rows = [measure(n, args.dt, args.t_end, args.seed, args.fill, args.strategy, args.robots)
             for n in args.trials]
+    for r in rows:
+        r['warmup_s'] = warm
     if args.json:
         for r in rows:
             print(json.dumps(r))
         return 0
-    print(f'machine: {rows[0]["machine"]}')
+    print(f'machine: {rows[0]["machine"]}; warm-up (kernels, belief table) {warm:.2f} s')
     print(f'{"trials":>7} {"dt s":>6} {"robot-steps/s":>14} {"per CPU s":>10} {"sim-s/s":>9} '
           f'{"wall s":>8} {"mean T_d s":>10}')
     for r in rows:

@@ -8,6 +8,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import betainc
 
+from . import kernels
+from .jit import arg
+
 
 def belief_p(alpha, beta) -> np.ndarray:
     """Belief p = P(f < 1/2) for f ~ Beta(alpha, beta): the regularized I_0.5(alpha, beta).
@@ -19,10 +22,11 @@ def belief_p(alpha, beta) -> np.ndarray:
 
 def beta_variance(alpha, beta) -> np.ndarray:
     """Gamma = Var(Beta(alpha, beta)) = alpha beta / ((alpha + beta)^2 (alpha + beta + 1))."""
-    alpha = np.asarray(alpha, dtype=np.float64)
-    beta = np.asarray(beta, dtype=np.float64)
-    s = alpha + beta
-    return alpha * beta / (s * s * (s + 1.0))
+    a, b = np.broadcast_arrays(np.asarray(alpha, dtype=np.float64),
+                               np.asarray(beta, dtype=np.float64))
+    out = np.empty(a.shape)
+    kernels.beta_var_rows(arg(a.reshape(-1)), arg(b.reshape(-1)), out.reshape(-1))
+    return out
 
 
 def fill_estimate(alpha, beta) -> np.ndarray:
@@ -42,7 +46,8 @@ class IntegerBelief:
     the upper half (k > n/2: values <= 1/2, full relative precision) is stored; the lower half
     is 1 - T[n][n+1-k] by symmetry. The table grows on demand up to ``n_max``; larger n fall
     back to betainc. Memory: n^2 / 4 doubles (12.5 MB at n = 2500, about the counts of a
-    5-robot, 1200 s trial; 33.5 MB at n_max = 4096). A lookup is a few array operations.
+    5-robot, 1200 s trial; 33.5 MB at n_max = 4096). The lookup is the compiled
+    ``kernels.belief``, the very function the brain and the batch engine use.
     """
 
     def __init__(self, n_max: int = 4096, n_start: int = 256):
@@ -81,41 +86,44 @@ class IntegerBelief:
         self._base = np.concatenate(bases)
         self._n = n_to
 
+    def ensure(self, n: int) -> None:
+        """Build the table up to ``min(n, n_max)`` (so every n up to there is looked up)."""
+        if n > self._n:
+            self._grow(int(n))
+
+    def arrays(self) -> tuple:
+        """``(flat, base, n_built)`` for the compiled belief (``kernels.belief``): T[n][k] is
+        ``flat[base[n] + k]`` for k > n / 2. Fetch again after ``ensure``."""
+        return self._flat, self._base, self._n
+
     def __call__(self, alpha, beta) -> np.ndarray:
         """I_0.5(alpha, beta) for arrays of integer-valued alpha, beta >= 1."""
-        k = np.asarray(alpha).astype(np.int64)
-        n = np.asarray(beta).astype(np.int64)
-        n += k
-        n -= 1
-        if n.size and n.max() > self._n:
-            self._grow(int(n.max()))
-            if n.max() > self._n:
-                return self._with_fallback(k, n)
-        return self._lookup(k, n)
-
-    def _lookup(self, k: np.ndarray, n: np.ndarray) -> np.ndarray:
-        j = n + 1 - k                                    # the mirrored index
-        upper = k >= j                                   # k > n / 2
-        np.maximum(k, j, out=j)
-        val = self._flat[self._base[n] + j]
-        return np.where(upper, val, 1.0 - val)
-
-    def _with_fallback(self, k, n) -> np.ndarray:
-        out = np.empty(k.shape)
-        small = n <= self._n
-        out[small] = self._lookup(k[small], n[small])
-        big = ~small
-        kb = k[big].astype(np.float64)
-        out[big] = betainc(kb, n[big] + 1.0 - kb, 0.5)
-        return out
+        a = np.asarray(alpha, dtype=np.float64)
+        b = np.asarray(beta, dtype=np.float64)
+        a, b = np.broadcast_arrays(a, b)
+        shape = a.shape
+        a = arg(a.reshape(-1))
+        b = arg(b.reshape(-1))
+        if a.size:
+            self.ensure(int((a + b).max()) - 1)
+        out = np.empty(a.size)
+        kernels.belief_rows(a, b, _INTEGER_P, self.arrays(), out)
+        return out.reshape(shape)
 
 
+_INTEGER_P = np.zeros(kernels.N_PARAMS)
+_INTEGER_P[kernels.P_INTEGER_PRIOR] = 1.0
 _INTEGER_BELIEF: IntegerBelief | None = None
+
+
+def integer_table() -> IntegerBelief:
+    """The process-wide table (built lazily; the brain and the batch engine share it)."""
+    global _INTEGER_BELIEF
+    if _INTEGER_BELIEF is None:
+        _INTEGER_BELIEF = IntegerBelief()
+    return _INTEGER_BELIEF
 
 
 def integer_belief_p(alpha, beta) -> np.ndarray:
     """I_0.5(alpha, beta) for integer-valued alpha, beta >= 1, from the shared table."""
-    global _INTEGER_BELIEF
-    if _INTEGER_BELIEF is None:
-        _INTEGER_BELIEF = IntegerBelief()
-    return _INTEGER_BELIEF(alpha, beta)
+    return integer_table()(alpha, beta)

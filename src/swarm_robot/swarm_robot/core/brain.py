@@ -18,10 +18,13 @@ updates ``decision_time`` (time of the latest change), ``p_at_decision``, ``prev
 ``(rows, state.decision_time[rows], state.prev_d_f[rows], state.d_f[rows])``.
 
 The belief p = I_0.5(alpha, beta) is kept current for every row. With an integer prior (the
-paper's Beta(1, 1)) alpha and beta stay integers and p comes from ``belief.integer_belief_p``,
-a table of binomial tails (exact to double rounding, a few array operations per call);
-otherwise from scipy's betainc. The pure helpers (``soft_probability``, ``soft_delta``) and
-``belief.belief_p`` always use betainc.
+paper's Beta(1, 1)) alpha and beta stay integers and p comes from the table of binomial tails
+of ``belief.IntegerBelief`` (exact to double rounding); otherwise from scipy's betainc. The pure
+helpers (``soft_probability``, ``soft_delta``) and ``belief.belief_p`` always use betainc.
+
+The arithmetic is the compiled core (``kernels.observe_row``, ``integrate_row``,
+``decide_row``, ``message_row``), which the batch engine calls per row as well; the functions
+here check their inputs and run those kernels over ``rows``.
 """
 
 from __future__ import annotations
@@ -31,7 +34,9 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy.special import betainc
 
-from .belief import beta_variance, integer_belief_p
+from . import kernels
+from .belief import beta_variance, integer_table
+from .jit import arg
 from .params import DecisionParams, RobotConfig
 from .rng import Streams
 
@@ -87,6 +92,12 @@ class BrainState:
         rows = _rows(rows)
         return BrainState(**{f.name: getattr(self, f.name)[rows] for f in fields(self)})
 
+    def arrays(self) -> tuple:
+        """The state arrays in field order, as the compiled kernels take them."""
+        return (self.alpha, self.beta, self.n_own, self.n_recv, self.n_own_pos, self.n_recv_pos,
+                self.p, self.d_f, self.decision_time, self.p_at_decision, self.n_changes,
+                self.last_obs, self.prev_d_f, self.first_decision_time)
+
     def variance(self, rows=None) -> np.ndarray:
         """Gamma = Var(Beta(alpha, beta)) of ``rows`` (None = all)."""
         if rows is None:
@@ -96,12 +107,18 @@ class BrainState:
 
 
 def _rows(rows) -> np.ndarray:
-    if type(rows) is np.ndarray and rows.dtype == np.int64 and rows.ndim == 1:
+    if (type(rows) is np.ndarray and rows.dtype == np.int64 and rows.ndim == 1
+            and rows.flags.c_contiguous and rows.flags.writeable):
         return rows
     rows = np.asarray(rows)
     if rows.dtype == bool:
         return np.flatnonzero(rows)
-    return rows.astype(np.int64, copy=False).reshape(-1)
+    return arg(rows.reshape(-1), np.int64)
+
+
+def _check(rows: np.ndarray, n: int) -> None:
+    if rows.size and (rows.min() < 0 or rows.max() >= n):
+        raise IndexError(f'rows out of range [0, {n - 1}]')
 
 
 def _binary(obs, k: int, name: str = 'obs') -> np.ndarray:
@@ -110,24 +127,26 @@ def _binary(obs, k: int, name: str = 'obs') -> np.ndarray:
         obs = np.full(k, obs, dtype=np.int8)
     elif obs.shape != (k,):
         raise ValueError(f'{name} has shape {obs.shape}, rows need ({k},)')
+    obs = arg(obs)
     if k and obs.view(np.uint8).max() > 1:
         raise ValueError(f'{name} must hold only 0 and 1, got {np.unique(obs).tolist()}')
     return obs
 
 
-def _belief(a: np.ndarray, b: np.ndarray, decision: DecisionParams) -> np.ndarray:
-    if float(decision.alpha0).is_integer() and float(decision.beta0).is_integer():
-        return integer_belief_p(a, b)
-    return betainc(a, b, 0.5)
+def _now(now, k: int) -> np.ndarray:
+    t = arg(np.asarray(now, dtype=np.float64).reshape(-1))
+    if t.size != 1 and t.size != k:
+        raise ValueError(f'now has {t.size} values, rows need 1 or {k}')
+    return t
 
 
-def _times(now, sel: np.ndarray) -> np.ndarray | float:
-    now = np.asarray(now, dtype=np.float64)
-    return float(now) if now.ndim == 0 else now[sel]
-
-
-def _can_revise(cfg: RobotConfig) -> bool:
-    return cfg.strategy.strategy == 'soft' and cfg.decision.soft_revises
+def _table(cfg: RobotConfig, need_n: float) -> tuple:
+    """The belief table's arrays, grown to cover n = ``need_n`` (integer priors only)."""
+    table = integer_table()
+    if cfg.decision.alpha0 == int(cfg.decision.alpha0) and \
+            cfg.decision.beta0 == int(cfg.decision.beta0):
+        table.ensure(int(need_n))
+    return table.arrays()
 
 
 def decide(state: BrainState, rows, now, cfg: RobotConfig) -> np.ndarray:
@@ -135,37 +154,11 @@ def decide(state: BrainState, rows, now, cfg: RobotConfig) -> np.ndarray:
     rows = _rows(rows)
     if rows.size == 0:
         return _EMPTY
-    count = state.n_own[rows]
-    if cfg.decision.theta_o_counts_received:
-        count = count + state.n_recv[rows]
-    return _decide(state, rows, state.p[rows], count, now, cfg)
-
-
-def _decide(state, rows, p, count, now, cfg) -> np.ndarray:
-    d = cfg.decision
-    elig = count > d.theta_o
-    cur = state.d_f[rows]
-    if not _can_revise(cfg):
-        elig &= cur == UNDECIDED
-    if not np.count_nonzero(elig):
-        return _EMPTY
-    to0 = p > d.p_c
-    to1 = (1.0 - p) > d.p_c
-    new = (~to0).view(np.int8)                # 0 where p > p_c, else 1 (used where to1)
-    ch = elig & (to0 | to1) & (new != cur)
-    if not np.count_nonzero(ch):
-        return _EMPTY
-    r = rows[ch]
-    t = _times(now, ch)
-    state.prev_d_f[r] = cur[ch]
-    state.d_f[r] = new[ch]
-    state.decision_time[r] = t
-    state.p_at_decision[r] = p[ch]
-    state.n_changes[r] += 1
-    first = np.isnan(state.first_decision_time[r])
-    if np.count_nonzero(first):
-        state.first_decision_time[r[first]] = t if np.ndim(t) == 0 else t[first]
-    return r
+    _check(rows, state.n)
+    changed = np.empty(rows.size, dtype=np.int64)
+    nc = kernels.decide_rows(rows, _now(now, rows.size), kernels.pack_config(cfg),
+                             state.arrays(), changed)
+    return changed[:nc]
 
 
 def observe(state: BrainState, rows, obs, now, cfg: RobotConfig) -> np.ndarray:
@@ -178,19 +171,12 @@ def observe(state: BrainState, rows, obs, now, cfg: RobotConfig) -> np.ndarray:
     if rows.size == 0:
         return _EMPTY
     obs = _binary(obs, rows.size)
-    a = state.alpha[rows] + obs
-    b = state.beta[rows] + (1 - obs)
-    state.alpha[rows] = a
-    state.beta[rows] = b
-    count = state.n_own[rows] + 1
-    state.n_own[rows] = count
-    state.n_own_pos[rows] += obs
-    state.last_obs[rows] = obs
-    p = _belief(a, b, cfg.decision)
-    state.p[rows] = p
-    if cfg.decision.theta_o_counts_received:
-        count = count + state.n_recv[rows]
-    return _decide(state, rows, p, count, now, cfg)
+    _check(rows, state.n)
+    tb = _table(cfg, (state.alpha[rows] + state.beta[rows]).max())
+    changed = np.empty(rows.size, dtype=np.int64)
+    nc = kernels.observe_rows(rows, obs, _now(now, rows.size), kernels.pack_config(cfg),
+                              state.arrays(), tb, changed)
+    return changed[:nc]
 
 
 def integrate(state: BrainState, rows, ones, total, now, cfg: RobotConfig) -> np.ndarray:
@@ -210,46 +196,39 @@ def integrate(state: BrainState, rows, ones, total, now, cfg: RobotConfig) -> np
         ones = np.broadcast_to(ones, (k,))
     if total.shape != (k,):
         total = np.broadcast_to(total, (k,))
+    ones = arg(ones)
+    total = arg(total)
     zeros = total - ones
     if np.bitwise_or(ones, zeros).min() < 0:
         raise ValueError('integrate needs 0 <= ones <= total for every row')
-    a = state.alpha[rows] + ones
-    b = state.beta[rows] + zeros
-    state.alpha[rows] = a
-    state.beta[rows] = b
-    n_recv = state.n_recv[rows] + total
-    state.n_recv[rows] = n_recv
-    state.n_recv_pos[rows] += ones
-    p = _belief(a, b, cfg.decision)
-    state.p[rows] = p
-    d = cfg.decision
-    if d.decide_on_own_sample_only:
-        return _EMPTY
-    count = state.n_own[rows]
-    if d.theta_o_counts_received:
-        count = count + n_recv
-    return _decide(state, rows, p, count, now, cfg)
+    _check(rows, state.n)
+    tb = _table(cfg, (state.alpha[rows] + state.beta[rows] + total).max() - 1)
+    changed = np.empty(k, dtype=np.int64)
+    nc = kernels.integrate_rows(rows, ones, total, _now(now, k), kernels.pack_config(cfg),
+                                state.arrays(), tb, changed)
+    return changed[:nc]
+
+
+def _soft(alpha, beta, obs, eta, k):
+    a, b, o, e, kk = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64)
+                                           for x in (alpha, beta, obs, eta, k)))
+    shape = a.shape
+    a, b, o, e, kk = (arg(x.reshape(-1)) for x in (a, b, o, e, kk))
+    p = arg(betainc(a, b, 0.5), np.float64)
+    delta = np.empty(a.size)
+    prob = np.empty(a.size)
+    kernels.soft_rows(p, beta_variance(a, b), o, e, kk, delta, prob)
+    return delta.reshape(shape), prob.reshape(shape)
 
 
 def soft_delta(alpha, beta, eta, k=2.0) -> np.ndarray:
     """delta = exp(-eta Var(Beta)) |1/2 - p|^k (in [0, 2^-k]; [0, 0.25] for k = 2)."""
-    p = betainc(alpha, beta, 0.5)
-    return _delta(p, beta_variance(alpha, beta), eta, k)
+    return _soft(alpha, beta, 0.0, eta, k)[0]
 
 
 def soft_probability(alpha, beta, obs, eta, k=2.0) -> np.ndarray:
     """P(m = 1) under soft feedback: delta (1 - p) + (1 - delta) O."""
-    p = betainc(alpha, beta, 0.5)
-    delta = _delta(p, beta_variance(alpha, beta), eta, k)
-    return delta * (1.0 - p) + (1.0 - delta) * np.asarray(obs, dtype=np.float64)
-
-
-def _delta(p, var, eta, k) -> np.ndarray:
-    dist = np.abs(0.5 - p)
-    shrink = np.exp(-eta * var)
-    if k == 2.0:
-        return shrink * (dist * dist)
-    return shrink * dist ** k
+    return _soft(alpha, beta, obs, eta, k)[1]
 
 
 def make_message(state: BrainState, rows, obs, cfg: RobotConfig, streams: Streams) -> np.ndarray:
@@ -261,17 +240,11 @@ def make_message(state: BrainState, rows, obs, cfg: RobotConfig, streams: Stream
     """
     rows = _rows(rows)
     obs = _binary(obs, rows.size)
-    u = streams.uniform(rows)
-    strategy = cfg.strategy.strategy
-    if strategy == 'none' or rows.size == 0:
-        return obs.copy()
-    if strategy == 'positive':
-        d = state.d_f[rows]
-        return np.where(d != UNDECIDED, d, obs).astype(np.int8)
-    s = cfg.strategy
-    a = state.alpha[rows]
-    b = state.beta[rows]
-    p = state.p[rows]
-    delta = _delta(p, beta_variance(a, b), s.eta, s.k)
-    prob = delta * (1.0 - p) + (1.0 - delta) * obs
-    return (u < prob).astype(np.int8)
+    out = np.empty(rows.size, dtype=np.int8)
+    if rows.size == 0:
+        return out
+    _check(rows, min(state.n, streams.n))
+    rows = streams.top_up_for(rows)
+    buf, pos = streams.arrays()
+    kernels.message_rows(rows, obs, kernels.pack_config(cfg), state.arrays(), buf, pos, out)
+    return out

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
+from .jit import arg
 from .rng import occurrence_rank
 
 
@@ -146,7 +148,8 @@ class RxQueue:
     """Bounded FIFO of received message values per row (receive policy fifo3).
 
     ``push`` appends in order and drops what does not fit (counted in ``n_dropped``); ``pop``
-    takes the oldest message of each given row.
+    takes the oldest message of each given row. Both run the compiled ``kernels.queue_push`` /
+    ``queue_pop``, which the batch engine calls per row too.
     """
 
     def __init__(self, n: int, depth: int = 3):
@@ -161,27 +164,28 @@ class RxQueue:
         self.n_dropped = np.zeros(self.n, dtype=np.int64)
         self.n_popped = np.zeros(self.n, dtype=np.int64)
 
+    def arrays(self) -> tuple:
+        """``(buf, head, count, n_pushed, n_dropped, n_popped)`` for the compiled kernels."""
+        return self._buf, self._head, self.count, self.n_pushed, self.n_dropped, self.n_popped
+
+    def _check(self, rows: np.ndarray) -> None:
+        if rows.size and (rows.min() < 0 or rows.max() >= self.n):
+            raise IndexError(f'rows out of range [0, {self.n - 1}]')
+
     def push(self, rows, values) -> np.ndarray:
         """Append ``values[i]`` to the queue of ``rows[i]`` in order; return the dropped mask.
 
         A row may appear several times: its messages queue in order of appearance.
         """
-        rows = _idx(rows, 'rows')
-        values = np.asarray(values, dtype=np.int8).reshape(-1)
+        rows = arg(_idx(rows, 'rows'))
+        values = arg(np.asarray(values, dtype=np.int8).reshape(-1))
         if values.shape != rows.shape:
             raise ValueError(f'values has shape {values.shape}, rows {rows.shape}')
+        dropped = np.zeros(rows.size, dtype=bool)
         if rows.size == 0:
-            return np.zeros(0, dtype=bool)
-        rank = np.zeros(rows.size, dtype=np.int64) if _is_unique(rows) else occurrence_rank(rows)
-        slot = self.count[rows] + rank
-        ok = slot < self.depth
-        ro = rows[ok]
-        self._buf[ro, (self._head[ro] + slot[ok]) % self.depth] = values[ok]
-        np.add.at(self.count, ro, 1)
-        np.add.at(self.n_pushed, rows, 1)
-        dropped = ~ok
-        if dropped.any():
-            np.add.at(self.n_dropped, rows[dropped], 1)
+            return dropped
+        self._check(rows)
+        kernels.queue_push_rows(rows, values, self.depth, self.arrays(), dropped)
         return dropped
 
     def pop(self, rows):
@@ -190,17 +194,13 @@ class RxQueue:
         Returns ``(got, values)``: ``got`` (bool) is False for an empty queue, where ``values``
         holds 0.
         """
-        rows = _idx(rows, 'rows')
+        rows = arg(_idx(rows, 'rows'))
         if not _is_unique(rows):
             raise ValueError('pop reads one message per row and cycle: rows must not repeat')
-        got = self.count[rows] > 0
+        self._check(rows)
+        got = np.zeros(rows.size, dtype=bool)
         values = np.zeros(rows.size, dtype=np.int8)
-        r = rows[got]
-        h = self._head[r]
-        values[got] = self._buf[r, h]
-        self._head[r] = (h + 1) % self.depth
-        self.count[r] -= 1
-        self.n_popped[r] += 1
+        kernels.queue_pop_rows(rows, self.depth, self.arrays(), got, values)
         return got, values
 
     def clear(self, rows=None) -> None:

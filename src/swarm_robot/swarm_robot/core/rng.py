@@ -128,12 +128,75 @@ class Streams:
     def _refill(self, rows: np.ndarray) -> None:
         # Rows whose buffer is spent get the next block of their own Generator. Values not
         # yet handed out are kept, so the sequence of a row never depends on when it refills.
-        for i in rows:
-            left = self._buf[i, self._pos[i]:].copy()
-            fresh = self._gens[i].random(self._size - left.size)
-            self._buf[i, :left.size] = left
-            self._buf[i, left.size:] = fresh
-            self._pos[i] = 0
+        buf, pos, size, gens = self._buf, self._pos, self._size, self._gens
+        for i in rows.tolist():
+            k = int(pos[i])
+            if k:
+                left = size - k
+                buf[i, :left] = buf[i, k:]
+                gens[i].random(out=buf[i, left:])
+                pos[i] = 0
+
+    @property
+    def buffer_size(self) -> int:
+        """Uniforms buffered per row."""
+        return self._size
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(buf, pos)`` for compiled kernels: row i's next value is ``buf[i, pos[i]]``.
+
+        A kernel that takes a value advances ``pos[i]``; it must not run past the buffer, so
+        call ``top_up`` first. The arrays are replaced when the buffer grows: fetch them
+        again after ``top_up``.
+        """
+        return self._buf, self._pos
+
+    def top_up(self, need: int, rows=None) -> None:
+        """Make every row in ``rows`` (None = all) hold at least ``need`` unused values.
+
+        Rows with fewer get their buffer refilled (unused values kept, so sequences do not
+        change); the buffer grows when ``need`` exceeds its size.
+        """
+        need = int(need)
+        if need > self._size:
+            self._resize(max(need, 2 * self._size))
+        if self._n == 0:
+            return
+        limit = self._size - need
+        if rows is None:
+            if int(self._pos.max()) <= limit:
+                return
+            short = np.flatnonzero(self._pos > limit)
+        else:
+            idx = self._index(rows)
+            short = idx[self._pos[idx] > limit]
+        if short.size:
+            self._refill(short)
+
+    def top_up_for(self, rows) -> np.ndarray:
+        """``top_up`` so that each row can take one value per time it is listed in ``rows``.
+
+        Returns ``rows`` as an int64 index array (what kernels take).
+        """
+        idx = self._index(rows)
+        if not (idx.flags.c_contiguous and idx.flags.writeable):
+            idx = np.array(idx, dtype=np.int64)
+        if idx.size == 0:
+            return idx
+        need = 1 if idx.size == 1 or self._unique(idx) else int(np.bincount(idx).max())
+        self.top_up(need, idx)
+        return idx
+
+    def _resize(self, size: int) -> None:
+        old, pos = self._buf, self._pos
+        new = np.empty((self._n, size))
+        for i in range(self._n):
+            left = self._size - int(pos[i])
+            new[i, :left] = old[i, pos[i]:]
+            self._gens[i].random(out=new[i, left:])
+        self._buf = new
+        self._size = size
+        self._pos = np.zeros(self._n, dtype=np.int64)
 
     def uniform(self, rows: np.ndarray | None = None, assume_unique: bool = False) -> np.ndarray:
         """Next U[0, 1) of each row in ``rows`` (a bool mask or index array; None = all).

@@ -1,55 +1,64 @@
-"""Batch engine: many trials x robots stepped at once, in-process, with the robot core.
+"""Batch engine: many trials x robots, in-process, with the robot core's compiled kernels.
 
 ``run_batch(robot_cfg, seed, trials, world=WorldConfig(), radio=RadioParams(), t_end=1200)``
 runs the listed trial indices of ``seed`` and returns one tidy record per trial (see
-``BatchResult``). The algorithm is the robot core itself (``swarm_robot.core.walk.walk_step``,
-``brain.observe / integrate / make_message``, ``receive.RxQueue``, ``metrics``); the physics is
-``kinematics.drive`` and ``tof.read_tof``, the same functions ``World`` uses; sensing goes
-through the ``sensors`` registry.
+``BatchResult``). ``robot_cfg`` is one ``RobotConfig`` for every trial, or a sequence of them,
+one per trial (e.g. the 30 particles x 16 re-evaluations of a PSO iteration in one batch).
 
-One step of ``dt`` (the state is at time t = step * dt before it):
+The algorithm is the robot core itself: the trial loop (``batch_kernel.run_trials``) calls, per
+row, the compiled functions that ``walk.walk_step``, ``brain.observe / integrate /
+make_message`` and ``receive.RxQueue`` run for a robot node (``swarm_robot.core.kernels``);
+the physics and sensors are those of ``kinematics.drive``, ``tof.read_tof``,
+``radio.Radio.broadcast`` and the ideal / gamma sensor models (``swarm_sim.core.kernels``).
+Other sensor models (the accelerometer) are called from Python for the rows that sample.
 
-1. ToF of every robot that drives forward, from the poses at t (``read_tof`` with a per-row
-   cutoff of theta_c + 3 noise sd: the walk reads ToF only through ``range < theta_c`` while
-   FORWARD, so the results equal those of full readings; a test checks it);
-2. ``walk_step`` -> commands and sampling events; ``drive`` moves the bodies to t + dt;
+One step of ``dt`` of a trial (the state is at time t = step * dt before it):
+
+1. ToF of every robot that drives forward, from the poses at t, computed only where a wall or
+   another robot is within theta_c + 3 noise sd of it (the walk reads ToF only through
+   ``range < theta_c`` while FORWARD, so this equals full readings; ``exact_tof=True`` computes
+   full readings of every robot, and a test checks both give the same records);
+2. ``walk_row`` -> commands and sampling events; ``drive_row`` moves the bodies to t + dt,
+   ``undo_contacts`` resolves robot contact;
 3. now = t + dt. Messages broadcast in the previous step arrive (one-step latency, dt):
-   policy ``all`` integrates them with ``brain.integrate`` (counts per receiver); ``fifo3``
-   pushes them into the ``RxQueue`` (in sender order) and, with ``read_per='step'``, every
-   non-empty queue gives one message to ``integrate``;
-4. rows whose pause ended (``sample_done``) observe with the sensor model at their pose,
-   ``brain.observe``, then ``brain.make_message``; the radio decides per (receiver, sender) of the
-   same trial what arrives (next step); with fifo3 and ``read_per='sample'`` each sampling row
-   then reads one queued message;
+   policy ``all`` integrates them (``integrate_row``, counts per receiver); ``fifo3`` pushes
+   them into the row's queue in sender order;
+4. rows whose pause ended observe with the sensor model at their pose (``observe_row``), then
+   ``message_row``; the radio decides per receiver what arrives (next step); with fifo3 and
+   ``read_per='sample'`` each sampling row then reads one queued message, with
+   ``read_per='step'`` every non-empty queue gives one message;
 5. a trial whose robots have all decided stops at now; every other stops at ``t_end``.
 
 Randomness (``world.trial_setup`` and its seed layout): per robot one ``Streams`` row for the
 walk and the message draws (``WALK``; the same single stream the robot node's ``Robot`` uses),
 one for the sensor, one for the radio, one for ToF noise; pattern, poses and motor offsets from
-their own child seeds. Nothing is drawn batch-wide, and rows of finished trials are removed
-(compaction) without touching the others, so trial j of seed s gives the same record in any
-batch, and the same pattern, start poses, motor offsets and walk across strategies.
+their own child seeds. Nothing is drawn batch-wide and trials never interact, so trial j of
+seed s gives the same record in any batch and under any other trials' parameters, and the same
+pattern, start poses, motor offsets and walk across strategies.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 import math
 import time
+from typing import Sequence
 
 import numpy as np
+from scipy.special import betainc
 
 from swarm_robot.core import brain, metrics
+from swarm_robot.core import kernels as robot_kernels
+from swarm_robot.core.belief import integer_table
 from swarm_robot.core.params import RobotConfig
-from swarm_robot.core.receive import RxQueue
 from swarm_robot.core.rng import Streams
-from swarm_robot.core.walk import FORWARD, walk_step, WalkState
+from swarm_robot.core.walk import FORWARD, run_duration_s, WalkState
+from swarm_sim.core import batch_kernel as bk
+from swarm_sim.core import kernels as sim_kernels
 from swarm_sim.core import sensors as sensor_models
 from swarm_sim.core.arena import morans_i, pattern_entropy
-from swarm_sim.core.kinematics import Bodies, drive, PairCandidates, rows_of_trials
-from swarm_sim.core.radio import Radio, RadioParams
-from swarm_sim.core.tof import read_tof, read_tof_rows
+from swarm_sim.core.kinematics import Bodies
+from swarm_sim.core.radio import RadioParams
 from swarm_sim.core.world import (
     RADIO,
     robot_generators,
@@ -61,6 +70,10 @@ from swarm_sim.core.world import (
 )
 
 EPS_T = 1e-9
+WALK_BUFFER = 1024          # uniforms buffered per row (refills are rare; values do not change)
+STREAM_BUFFER = 256         # the other streams' buffers (the radio's: at least 8 (R - 1))
+MAX_STEPS_PER_CALL = 4000   # the trial loop returns to Python at least this often
+LOG_PER_ROW = (4, 64)       # first capacity of the decision-change and sample logs, per row
 
 
 @dataclass
@@ -72,7 +85,7 @@ class BatchResult:
     steps: int
     wall_s: float
     sim_seconds: float
-    profile: dict = field(default_factory=dict)   # CPU seconds per part of the step
+    profile: dict = field(default_factory=dict)   # seconds per part (setup, kernel, ...)
     cpu_s: float = 0.0
 
     def robot_rows(self) -> list:
@@ -89,370 +102,85 @@ class BatchResult:
         return out
 
 
-def _take_streams(st: Streams, rows: np.ndarray) -> Streams:
-    """A Streams with only ``rows`` (their generators, buffers and positions; nothing redrawn).
-
-    Uses the class's private layout (rng.py); TODO(lead): a public ``Streams.take(rows)``.
-    """
-    new = Streams.__new__(Streams)
-    new.__dict__.update(st.__dict__)
-    new._gens = [st._gens[i] for i in rows.tolist()]
-    new._n = len(new._gens)
-    new._buf = st._buf[rows]
-    new._pos = st._pos[rows]
-    if hasattr(st, '_mark'):
-        new._mark = np.zeros(new._n, dtype=np.int64)
-    return new
-
-
-def _take_arrays(obj, rows: np.ndarray, n: int):
-    """Copy of dataclass ``obj`` with every (n, ...) array field indexed by ``rows``."""
-    changes = {}
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n:
-            changes[f.name] = v[rows]
-    return dataclasses.replace(obj, **changes)
+def _configs(robot_cfg, n_trials: int) -> tuple[list, np.ndarray]:
+    """Distinct configs and each trial's index into them."""
+    if isinstance(robot_cfg, RobotConfig):
+        return [robot_cfg], np.zeros(n_trials, dtype=np.int64)
+    cfgs = list(robot_cfg)
+    if len(cfgs) != n_trials:
+        raise ValueError(f'robot_cfg has {len(cfgs)} configs for {n_trials} trials: give one '
+                         'RobotConfig, or one per trial')
+    index: dict = {}
+    pset = np.empty(n_trials, dtype=np.int64)
+    for j, c in enumerate(cfgs):
+        if not isinstance(c, RobotConfig):
+            raise ValueError(f'robot_cfg[{j}]={c!r} is not allowed: must be a RobotConfig')
+        pset[j] = index.setdefault(c, len(index))
+    return list(index), pset
 
 
-def _take_walk(ws: WalkState, rows: np.ndarray, params) -> WalkState:
-    """A WalkState of ``rows``: the public fields are copied; the private caches are rebuilt by
-    the next ``walk_step`` (it rebuilds them whenever it sees a params object it has not)."""
-    dummy = Streams([np.random.default_rng(0)] * rows.size, buffer=1)
-    new = WalkState.new(rows.size, dummy, params)
-    for f in dataclasses.fields(ws):
-        if not f.name.startswith('_'):
-            setattr(new, f.name, getattr(ws, f.name)[rows])
-    new._params = None
-    return new
+def _sensor_kind(sensor) -> tuple[int, np.ndarray]:
+    if type(sensor) is sensor_models.IdealSensor:
+        return bk.SENSOR_IDEAL, np.zeros(sim_kernels.N_GAMMA)
+    if type(sensor) is sensor_models.GammaSensor:
+        return bk.SENSOR_GAMMA, sim_kernels.gamma_vector(sensor.params)
+    return bk.SENSOR_PYTHON, np.zeros(sim_kernels.N_GAMMA)
 
 
-def _take_queue(q: RxQueue, rows: np.ndarray) -> RxQueue:
-    new = RxQueue.__new__(RxQueue)
-    new.__dict__.update(q.__dict__)
-    for k, v in q.__dict__.items():
-        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == q.n:
-            setattr(new, k, v[rows])
-    new.n = rows.size
-    return new
+class _Log:
+    """Growable column buffers the trial loop appends to (a counter in ``n[0]``)."""
+
+    def __init__(self, dtypes: Sequence, cap: int):
+        self.cols = [np.empty(cap, dtype=d) for d in dtypes]
+        self.n = np.zeros(1, dtype=np.int64)
+
+    def arrays(self) -> tuple:
+        return (*self.cols, self.n)
+
+    def ensure(self, room: int) -> None:
+        k = int(self.n[0])
+        cap = self.cols[0].shape[0]
+        if cap - k < room:
+            new = max(2 * cap, k + room)
+            for j, c in enumerate(self.cols):
+                grown = np.empty(new, dtype=c.dtype)
+                grown[:k] = c[:k]
+                self.cols[j] = grown
+
+    def used(self) -> list:
+        k = int(self.n[0])
+        return [c[:k] for c in self.cols]
 
 
-class _Batch:
-    """The mutable state of one batch run (rows of the active trials only)."""
+_NO_BUF = (np.zeros((1, 1)), np.zeros(1, dtype=np.int64))
 
-    def __init__(self, cfg: RobotConfig, seed: int, trials, world: WorldConfig,
-                 radio: RadioParams, patterns, sensor_kwargs, exact_tof=False,
-                 log_samples=False):
-        self.exact_tof = bool(exact_tof)
-        self.samples = [] if log_samples else None
-        R = world.n_robots
-        self.cfg, self.world, self.seed, self.R = cfg, world, int(seed), R
-        self.trial_ids = np.asarray(trials, dtype=np.int64)
-        T = self.trial_ids.size
-        setups = [trial_setup(seed, int(j), world, None if patterns is None else patterns[k])
-                  for k, j in enumerate(self.trial_ids)]
-        cat = np.concatenate
-        self.bodies = Bodies.new(T, R, cat([s.x for s in setups]), cat([s.y for s in setups]),
-                                 cat([s.heading for s in setups]),
-                                 cat([s.r_v for s in setups]), cat([s.r_a for s in setups]),
-                                 world.body)
-        self.patterns = np.stack([s.pattern for s in setups]).astype(float)
-        self.fill = self.patterns.reshape(T, -1).mean(axis=1)
-        self.meta = [dict(n_vibrating=int(s.pattern.sum()), morans_i=morans_i(s.pattern),
-                          entropy=pattern_entropy(s.pattern)) for s in setups]
-        self.slot = np.arange(T)                 # active position -> index into trial_ids
-        self.streams = Streams(robot_generators(seed, self.trial_ids, WALK, R))
-        self.sensor_streams = Streams(robot_generators(seed, self.trial_ids, SENSOR, R))
-        self.tof_streams = (Streams(robot_generators(seed, self.trial_ids, TOF, R))
-                            if world.tof.noise_sd_mm > 0 else None)
-        radio_streams = (None if radio.ideal
-                         else Streams(robot_generators(seed, self.trial_ids, RADIO, R)))
-        self.radio = Radio(radio, T, R, radio_streams)
-        n = T * R
-        self.walk = WalkState.new(n, self.streams, cfg.walk)
-        self.brain = brain.BrainState.new(n, cfg.decision)
-        self.queue = (RxQueue(n, cfg.receive.depth) if cfg.receive.policy == 'fifo3'
-                      else None)
-        reach = world.body.radius_m + world.tof.offset_m + self._cutoff_m()
-        self.pairs = PairCandidates(T, R, max(reach, 2.0 * world.body.radius_m),
-                                    world.pair_skin_m)
-        kwargs = dict(sensor_kwargs or {})
-        kwargs.setdefault('arena', world.arena)
-        self.sensor = sensor_models.make_sensor(world.sensor, **kwargs)
-        self.tof = np.full((n, world.tof.n_sensors), np.inf)
-        self._tof_rows = np.zeros(0, dtype=np.int64)
-        self.wall_next = np.zeros(n, dtype=np.int64)
-        w = cfg.walk
-        self.vmax = (self.bodies.k_vv * w.speed_mps + np.abs(self.bodies.k_vw)
-                     * w.turn_rate_rad_s) * (1.0 + 1e-9) + 1e-12
-        self.pend_recv = np.zeros(0, dtype=np.int64)
-        self.pend_val = np.zeros(0, dtype=np.int64)
-        self.done = np.zeros(T, dtype=bool)      # finished but not yet compacted
-        self.n_steps_of = np.zeros(T, dtype=np.int64)
-        self.changes = [[] for _ in range(T)]
-        self.records = [None] * T
 
-    def _cutoff_m(self) -> float:
-        return self.cfg.walk.theta_c_mm / 1000.0 + self.world.tof.noise_margin_m
-
-    # one step ---------------------------------------------------------------------------
-
-    def step(self, k: int, dt: float, prof) -> None:
-        cfg, world, b = self.cfg, self.world, self.bodies
-        clock = time.process_time
-        t0 = clock()
-        self.pairs.update(b.x, b.y)
-        if self.exact_tof:
-            read_tof(b.x, b.y, b.heading, b.n_trials, self.R, world.arena, world.tof,
-                     world.body.radius_m, streams=self.tof_streams, out=self.tof)
-        else:
-            self._scheduled_tof(k, dt)
-        t1 = clock()
-        out = walk_step(self.walk, self.tof, dt, cfg.walk, self.streams)
-        t2 = clock()
-        drive(b, out.v, out.omega, dt, world.arena, world.body, self.pairs)
-        t3 = clock()
-        now = k * dt
-        changed = []
-        if self.pend_recv.size:
-            changed.append(self._deliver(now))
-        done = out.done_rows
-        if done.size:
-            changed.append(self._sample(done, now))
-        if self.queue is not None and cfg.receive.read_per == 'step':
-            changed.append(self._read_queue(np.flatnonzero(self.queue.count > 0), now))
-        t4 = clock()
-        for c in changed:
-            if c.size:
-                self._note_changes(c, now)
-        prof['tof'] += t1 - t0
-        prof['walk'] += t2 - t1
-        prof['drive'] += t3 - t2
-        prof['events'] += t4 - t3
-
-    def _scheduled_tof(self, k: int, dt: float) -> None:
-        """ToF of the FORWARD rows that can read below the cutoff (the others read inf).
-
-        Walls: a row whose centre is ``slack`` farther than cutoff + offset from every wall cannot
-        get closer than that for ``slack / (v_max dt)`` steps, so it is looked at again only
-        then (``wall_next``; v_max per row bounds the body speed under the walk's commands).
-        Robots: the candidate pairs closer than cutoff + offset + r (distances from ``drive``).
-        """
-        b, world = self.bodies, self.world
-        tof = self.tof
-        if self._tof_rows.size:
-            tof[self._tof_rows] = np.inf
-        fw = self.walk.mode == FORWARD
-        cut = self._cutoff_m()
-        reach = cut + world.tof.offset_m
-        due = np.flatnonzero((self.wall_next <= k) & fw)
-        wall_rows = due
-        if due.size:
-            xd, yd = b.x[due], b.y[due]
-            size = world.arena.size_m
-            gap = np.minimum(np.minimum(xd, size - xd), np.minimum(yd, size - yd))
-            gap -= reach
-            far = gap >= 0.0
-            if far.any():
-                rf = due[far]
-                wait = np.floor(gap[far] / (self.vmax[rf] * dt))
-                self.wall_next[rf] = k + np.maximum(wait, 1.0).astype(np.int64)
-                wall_rows = due[~far]
-        pi, pj = self.pairs.pi, self.pairs.pj
-        if world.tof.see_robots and pi.size:
-            lim = reach + world.body.radius_m
-            near = self.pairs.d2 < lim * lim
-            near &= fw[pi] | fw[pj]
-            pi, pj = pi[near], pj[near]
-        if pi.size:
-            rows = np.concatenate((wall_rows, pi[fw[pi]], pj[fw[pj]]))
-            rows = np.unique(rows)
-        else:
-            rows = wall_rows
-        self._tof_rows = rows
-        if rows.size:
-            tof[rows] = read_tof_rows(b.x, b.y, b.heading, rows, pi, pj, world.arena,
-                                      world.tof, world.body.radius_m, cut, reach,
-                                      self.tof_streams)
-
-    def _deliver(self, now: float) -> np.ndarray:
-        recv, val = self.pend_recv, self.pend_val
-        self.pend_recv = self.pend_val = np.zeros(0, dtype=np.int64)
-        if self.queue is not None:
-            self.queue.push(recv, val)
-            return np.zeros(0, dtype=np.int64)
-        n = self.bodies.n
-        total = np.bincount(recv, minlength=n)
-        rows = np.flatnonzero(total)
-        ones = np.bincount(recv, weights=val, minlength=n)[rows].astype(np.int64)
-        return brain.integrate(self.brain, rows, ones, total[rows], now, self.cfg)
-
-    def _sample(self, rows: np.ndarray, now: float) -> np.ndarray:
-        b, R = self.bodies, self.R
-        slot_rows = rows // R
-        xy = np.stack((b.x[rows], b.y[rows]), axis=1)
-        obs, _ = self.sensor.observe(xy, b.heading[rows], self.patterns[slot_rows],
-                                     np.arange(rows.size), self.sensor_streams, rows)
-        ch = brain.observe(self.brain, rows, obs, now, self.cfg)
-        if self.samples is not None:
-            self.samples.append((self.slot[slot_rows], rows % R, np.full(rows.size, now),
-                                 xy[:, 0], xy[:, 1], obs.astype(np.int8)))
-        msg = brain.make_message(self.brain, rows, obs, self.cfg, self.streams)
-        d = self.radio.broadcast(rows, msg, now, b.x, b.y)
-        keep = ~d.duplicated
-        self.pend_recv = d.receivers[keep]
-        self.pend_val = d.values[keep].astype(np.int64)
-        if self.queue is not None and self.cfg.receive.read_per == 'sample':
-            ch2 = self._read_queue(rows, now)
-            if ch2.size:
-                ch = np.union1d(ch, ch2)
-        return ch
-
-    def _read_queue(self, rows: np.ndarray, now: float) -> np.ndarray:
-        if rows.size == 0:
-            return rows
-        got, values = self.queue.pop(rows)
-        r = rows[got]
-        if r.size == 0:
-            return r
-        return brain.integrate(self.brain, r, values[got].astype(np.int64), 1, now, self.cfg)
-
-    def _note_changes(self, rows: np.ndarray, now: float) -> None:
-        st, R = self.brain, self.R
-        for r in np.unique(rows).tolist():
-            self.changes[r // R].append(
-                (r % R, float(st.decision_time[r]), int(st.prev_d_f[r]), int(st.d_f[r])))
-        slots = np.unique(rows // R)
-        d = st.d_f.reshape(-1, R)[slots]
-        fin = slots[(d != brain.UNDECIDED).all(axis=1)]
-        if fin.size:
-            self._finish(fin, now)
-
-    # finishing and compaction -------------------------------------------------------------
-
-    def _finish(self, slots: np.ndarray, now: float) -> None:
-        """Record the trials at active positions ``slots`` as stopped at ``now``."""
-        slots = slots[~self.done[slots]]
-        if slots.size == 0:
-            return
-        R = self.R
-        st = self.brain
-        rows = rows_of_trials(slots, R)
-        shape = (slots.size, R)
-        d_f = st.d_f[rows].reshape(shape)
-        dtime = st.decision_time[rows].reshape(shape)
-        p = st.p[rows].reshape(shape)
-        p_dec = st.p_at_decision[rows].reshape(shape)
-        alpha = st.alpha[rows].reshape(shape)
-        beta = st.beta[rows].reshape(shape)
-        fill = self.fill[slots]
-        t_end = self.t_end
-        m = metrics.trial_metrics(d_f, dtime, p_dec, fill, t_end, p_end=p)
-        eps = metrics.robot_costs(d_f, dtime, alpha, beta, fill, t_end)
-        rc = self.radio.counts(rows)
-        for i, s in enumerate(slots.tolist()):
-            r = rows[i * R:(i + 1) * R]
-            tid = int(self.slot[s])
-            rec = dict(seed=self.seed, trial=int(self.trial_ids[tid]),
-                       strategy=self.cfg.strategy.strategy, n_robots=R, dt=self.dt,
-                       t_end=t_end, t_stop=float(now), steps=int(round(now / self.dt)),
-                       fill=float(fill[i]), **self.meta[tid])
-            for key in ('decision_time', 'accuracy', 'n_decided', 'n_correct', 'all_decided'):
-                v = np.asarray(m[key])[i]
-                rec[key] = v.item() if hasattr(v, 'item') else v
-            rec['cost'] = float(eps[i].sum())
-            q = slice(i * R, (i + 1) * R)
-            rec['msgs_sent'] = int(rc['sent'][q].sum())
-            rec['msgs_lost'] = int(rc['lost'][q].sum())
-            rec['msgs_received'] = int(st.n_recv[r].sum())
-            rec['msgs_duplicates'] = int(rc['duplicates'][q].sum())
-            rec['msgs_queue_dropped'] = (int(self.queue.n_dropped[r].sum())
-                                         if self.queue is not None else 0)
-            rec['robot_decision'] = d_f[i].tolist()
-            rec['robot_decision_time'] = dtime[i].tolist()
-            rec['robot_first_decision_time'] = st.first_decision_time[r].tolist()
-            rec['robot_p_at_decision'] = st.p_at_decision[r].tolist()
-            rec['robot_n_changes'] = st.n_changes[r].tolist()
-            rec['robot_alpha'] = alpha[i].tolist()
-            rec['robot_beta'] = beta[i].tolist()
-            rec['robot_p'] = p[i].tolist()
-            rec['robot_n_own'] = st.n_own[r].tolist()
-            rec['robot_n_recv'] = st.n_recv[r].tolist()
-            rec['robot_cost'] = eps[i].tolist()
-            rec['robot_msgs_sent'] = rc['sent'][q].tolist()
-            rec['robot_msgs_lost'] = rc['lost'][q].tolist()
-            rec['robot_n_samples'] = self.walk.n_samples[r].tolist()
-            rec['robot_n_avoid'] = self.walk.n_avoid[r].tolist()
-            rec['decision_changes'] = self.changes[s]
-            if self.samples is not None:
-                rec['samples'] = self._samples_of(tid)
-            self.records[tid] = rec
-        self.done[slots] = True
-
-    def _samples_of(self, tid: int) -> dict:
-        if not self.samples:
-            cols = [np.zeros(0)] * 6
-        else:
-            cols = [np.concatenate(c) for c in zip(*self.samples)]
-        sel = cols[0] == tid
-        return dict(robot=cols[1][sel].astype(int).tolist(), time=cols[2][sel].tolist(),
-                    x=cols[3][sel].tolist(), y=cols[4][sel].tolist(),
-                    obs=cols[5][sel].astype(int).tolist())
-
-    def compact(self) -> None:
-        """Drop the rows of finished trials from every array (order of the rest kept)."""
-        keep_slots = np.flatnonzero(~self.done)
-        R, n = self.R, self.bodies.n
-        rows = rows_of_trials(keep_slots, R)
-        remap = np.full(n, -1, dtype=np.int64)
-        remap[rows] = np.arange(rows.size)
-        self.bodies = self.bodies.take_trials(keep_slots)
-        self.walk = _take_walk(self.walk, rows, self.cfg.walk)
-        self.brain = _take_arrays(self.brain, rows, n)
-        self.streams = _take_streams(self.streams, rows)
-        self.sensor_streams = _take_streams(self.sensor_streams, rows)
-        if self.tof_streams is not None:
-            self.tof_streams = _take_streams(self.tof_streams, rows)
-        rs = self.radio.streams
-        self.radio.take_rows(rows, keep_slots.size,
-                             None if rs is None else _take_streams(rs, rows))
-        if self.queue is not None:
-            self.queue = _take_queue(self.queue, rows)
-        self.patterns = self.patterns[keep_slots]
-        self.fill = self.fill[keep_slots]
-        self.changes = [self.changes[s] for s in keep_slots.tolist()]
-        self.slot = self.slot[keep_slots]
-        self.done = self.done[keep_slots]
-        self.tof = np.full((rows.size, self.tof.shape[1]), np.inf)
-        self._tof_rows = np.zeros(0, dtype=np.int64)
-        self.wall_next = self.wall_next[rows]
-        self.vmax = self.vmax[rows]
-        if self.pend_recv.size:
-            r = remap[self.pend_recv]
-            ok = r >= 0
-            self.pend_recv, self.pend_val = r[ok], self.pend_val[ok]
-        self.pairs = PairCandidates(keep_slots.size, R, self.pairs.reach_m, self.pairs.skin_m)
+def _stream_arrays(streams):
+    return _NO_BUF if streams is None else streams.arrays()
 
 
 _DEFAULT_WORLD = WorldConfig()
 _DEFAULT_RADIO = RadioParams()
 
 
-def run_batch(robot_cfg: RobotConfig, seed: int, trials, world: WorldConfig = _DEFAULT_WORLD,
-              radio: RadioParams = _DEFAULT_RADIO, t_end: float = 1200.0, patterns=None,
-              sensor_kwargs: dict | None = None, compact_every_s: float = 1.0,
-              exact_tof: bool = False, log_samples: bool = False) -> BatchResult:
+def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
+              world: WorldConfig = _DEFAULT_WORLD, radio: RadioParams = _DEFAULT_RADIO,
+              t_end: float = 1200.0, patterns=None, sensor_kwargs: dict | None = None,
+              compact_every_s: float = 1.0, exact_tof: bool = False,
+              log_samples: bool = False) -> BatchResult:
     """Run trials ``trials`` (indices, or a count n for 0..n-1) of ``seed``; see module doc.
 
     Args:
-        robot_cfg: the robots' parameters (one set for the whole batch).
+        robot_cfg: the robots' parameters: one ``RobotConfig`` for every trial, or a sequence
+            with one per trial (in the order of ``trials``); all robots of a trial share it.
         world: arena, bodies, ToF, fill / pattern file, sensor model name, dt.
         radio: the broadcast's loss model.
         t_end: a trial stops here if not every robot has decided, s.
         patterns: optional one pattern ``(tiles, tiles)`` per trial (overrides fill/file).
         sensor_kwargs: extra arguments of the sensor model's constructor.
-        compact_every_s: how often (sim time) finished trials' rows are dropped.
-        exact_tof: compute full ToF readings of every robot every step (slow; the default
+        compact_every_s: unused (kept for callers of the numpy engine, which compacted
+            finished trials every so often; the trial loop skips them at no cost).
+        exact_tof: compute full ToF readings of every robot every step (slower; the default
             cutoff readings give the same results, which a test checks).
         log_samples: add ``samples`` (robot, time, x, y, obs lists) to every record.
     """
@@ -462,34 +190,241 @@ def run_batch(robot_cfg: RobotConfig, seed: int, trials, world: WorldConfig = _D
     dt = world.dt
     if not (dt <= t_end <= 1e7):
         raise ValueError(f't_end={t_end} is out of range: must be in [dt={dt}, 1e7] s')
+    cfgs, pset = _configs(robot_cfg, len(trials))
     if len(trials) == 0:
         return BatchResult([], 0, 0, 0.0, 0.0)
     wall0 = time.perf_counter()
     cpu0 = time.process_time()
-    bt = _Batch(robot_cfg, seed, trials, world, radio, patterns, sensor_kwargs, exact_tof,
-                log_samples)
-    bt.t_end, bt.dt = float(t_end), dt
+    prof = dict(setup=0.0, kernel=0.0, python=0.0, records=0.0)
+    R = world.n_robots
+    T = len(trials)
+    n = T * R
+    trial_ids = np.asarray(trials, dtype=np.int64)
+    setups = [trial_setup(seed, int(j), world, None if patterns is None else patterns[k])
+              for k, j in enumerate(trial_ids)]
+    cat = np.concatenate
+    bodies = Bodies.new(T, R, cat([s.x for s in setups]), cat([s.y for s in setups]),
+                        cat([s.heading for s in setups]), cat([s.r_v for s in setups]),
+                        cat([s.r_a for s in setups]), world.body)
+    grids = np.ascontiguousarray(np.stack([s.pattern for s in setups]).astype(np.float64))
+    fill = grids.reshape(T, -1).mean(axis=1)
+    meta = [dict(n_vibrating=int(s.pattern.sum()), morans_i=morans_i(s.pattern),
+                 entropy=pattern_entropy(s.pattern)) for s in setups]
+
+    kwargs = dict(sensor_kwargs or {})
+    kwargs.setdefault('arena', world.arena)
+    sensor = sensor_models.make_sensor(world.sensor, **kwargs)
+    sensor_kind, gp = _sensor_kind(sensor)
+    tile_m, k_tiles = float(world.arena.tile_m), int(world.arena.tiles_per_side)
+
+    walk_streams = Streams(robot_generators(seed, trial_ids, WALK, R), buffer=WALK_BUFFER)
+    sensor_streams = (None if sensor_kind == bk.SENSOR_IDEAL
+                      else Streams(robot_generators(seed, trial_ids, SENSOR, R), STREAM_BUFFER))
+    tof_streams = (Streams(robot_generators(seed, trial_ids, TOF, R), STREAM_BUFFER)
+                   if world.tof.noise_sd_mm > 0 else None)
+    radio_streams = (None if radio.ideal else
+                     Streams(robot_generators(seed, trial_ids, RADIO, R),
+                             buffer=max(STREAM_BUFFER, 8 * (R - 1))))
+
+    walk, state = _initial_states(n, R, walk_streams, cfgs, pset)
+    prm = np.ascontiguousarray(np.stack([robot_kernels.pack_config(c) for c in cfgs]))
+    depth = max(int(c.receive.depth) for c in cfgs)
+    qbuf = np.zeros((n, depth), dtype=np.int8)
+    queue = (qbuf, np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
+             np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
+             np.zeros(n, dtype=np.int64))
     n_steps = int(math.ceil(t_end / dt - EPS_T))
-    compact_every = max(1, int(round(compact_every_s / dt)))
-    prof = dict(tof=0.0, walk=0.0, drive=0.0, events=0.0, compact=0.0)
-    robot_steps = 0
-    sim_seconds = 0.0
-    for k in range(1, n_steps + 1):
-        active = int(bt.done.size - np.count_nonzero(bt.done))
-        bt.step(k, dt, prof)
-        robot_steps += active * bt.R
-        sim_seconds += active * dt
-        if k == n_steps:
-            left = np.flatnonzero(~bt.done)
-            if left.size:
-                bt._finish(left, k * dt)
+    integer = [c for c in cfgs if c.decision.alpha0 == int(c.decision.alpha0)
+               and c.decision.beta0 == int(c.decision.beta0)]
+    if integer:
+        # a row takes at most R messages a step (its own and one per other robot): the table
+        # covers every n = alpha + beta - 1 the batch can reach (up to the table's n_max), so a
+        # belief comes from the table exactly when it would in a one-trial call
+        prior = max(c.decision.alpha0 + c.decision.beta0 for c in integer)
+        integer_table().ensure(int(prior) - 1 + n_steps * max(R, 2))
+    tbl = integer_table().arrays()
+    body = (bodies.x, bodies.y, bodies.heading, bodies.k_vv, bodies.k_vw, bodies.k_wv,
+            bodies.k_ww, np.empty(n), np.empty(n), np.zeros(n, dtype=bool))
+    rad = (np.zeros((n, R), dtype=bool), np.full((n, R), -np.inf),
+           np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
+           np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
+    pend_val = np.zeros((n, max(R - 1, 1)), dtype=np.int8)
+    pend_n = np.zeros(n, dtype=np.int64)
+    iu, ju = np.triu_indices(R, 1)
+    base = (np.arange(T, dtype=np.int64) * R)[:, None]
+    pi = np.ascontiguousarray((base + iu).ravel(), dtype=np.int64)
+    pj = np.ascontiguousarray((base + ju).ravel(), dtype=np.int64)
+    tp, ca, sa = sim_kernels.tof_vector(world.tof)
+    rp = sim_kernels.radio_vector(radio)
+    ns = ca.size
+    npair = iu.size
+    scratch = (np.full(n, np.inf), np.zeros(n), np.zeros(n), np.zeros(max(pi.size, 1)),
+               np.zeros(max(npair, 1), dtype=np.int64), np.zeros(ns), np.zeros(ns),
+               np.zeros(ns), np.zeros(max(R, 1), dtype=np.int64), np.zeros(max(R, 1), dtype=bool))
+    trial_k = np.zeros(T, dtype=np.int64)
+    status = np.zeros(T, dtype=np.int8)
+    t_stop = np.zeros(T)
+    changes = _Log((np.int64, np.int64, np.float64, np.int8, np.int8), LOG_PER_ROW[0] * n + 1)
+    samples = _Log((np.int64, np.int64, np.float64, np.float64, np.float64, np.int8),
+                   (LOG_PER_ROW[1] * n + 1) if log_samples else 1)
+    sdone = np.zeros(n, dtype=bool)
+    obs_in = np.zeros(n, dtype=np.int8)
+    noise_margin = world.tof.noise_margin_m
+    need_tof = ns if world.tof.noise_sd_mm > 0 else 0
+    t1 = time.perf_counter()
+    prof['setup'] = t1 - wall0
+
+    while True:
+        k0 = time.perf_counter()
+        left = bk.run_trials(
+            MAX_STEPS_PER_CALL, float(dt), n_steps, R, float(world.arena.size_m),
+            float(world.body.radius_m), float(noise_margin), bool(exact_tof),
+            bool(log_samples), sensor_kind, tile_m, k_tiles, prm, pset, grids, pi, pj, tp, ca,
+            sa, rp, gp, walk.arrays(), state.arrays(), tbl, body, rad, queue, pend_val, pend_n,
+            walk_streams.arrays(), _stream_arrays(radio_streams), _stream_arrays(tof_streams),
+            _stream_arrays(sensor_streams), trial_k, status, t_stop, changes.arrays(),
+            samples.arrays(), sdone, obs_in, scratch)
+        k1 = time.perf_counter()
+        prof['kernel'] += k1 - k0
+        if left == 0:
             break
-        if k % compact_every == 0 and bt.done.any():
-            c0 = time.process_time()
-            bt.compact()
-            prof['compact'] += time.process_time() - c0
-            if bt.bodies.n == 0:
-                break
+        need = np.flatnonzero(status == bk.NEED_PY)
+        if need.size:
+            # refill to at least half a buffer (and at least what one step takes)
+            rows = (need[:, None] * R + np.arange(R)).ravel()
+            for streams, per_step in ((walk_streams, 2), (radio_streams, R - 1),
+                                      (tof_streams, need_tof),
+                                      (sensor_streams if sensor_kind == bk.SENSOR_GAMMA
+                                       else None, 1)):
+                if streams is not None:
+                    streams.top_up(max(per_step, streams.buffer_size // 2), rows)
+            changes.ensure(3 * R * (need.size + 1))
+            if log_samples:
+                samples.ensure(R * 256 * need.size)
+            status[need] = bk.RUN
+        wait = np.flatnonzero(status == bk.AWAIT)
+        if wait.size:
+            rows = (wait[:, None] * R + np.arange(R)).ravel()
+            rows = rows[sdone[rows]]
+            slot = rows // R
+            xy = np.stack((bodies.x[rows], bodies.y[rows]), axis=1)
+            obs, _ = sensor.observe(xy, bodies.heading[rows], grids[slot],
+                                    np.arange(rows.size), sensor_streams, rows)
+            obs_in[rows] = obs
+            status[wait] = bk.RESUME
+        prof['python'] += time.perf_counter() - k1
+
+    r0 = time.perf_counter()
+    records = _records(seed, trial_ids, cfgs, pset, R, dt, float(t_end), trial_k, t_stop,
+                       fill, meta, state, walk, rad, queue, changes, samples, log_samples)
+    prof['records'] = time.perf_counter() - r0
+    robot_steps = int(trial_k.sum()) * R
     wall = time.perf_counter() - wall0
-    return BatchResult(bt.records, robot_steps, k, wall, sim_seconds, prof,
-                       time.process_time() - cpu0)
+    return BatchResult(records, robot_steps, int(trial_k.max()), wall,
+                       float(trial_k.sum()) * dt, prof, time.process_time() - cpu0)
+
+
+def _initial_states(n: int, R: int, walk_streams: Streams, cfgs: list, pset: np.ndarray):
+    """Walk and brain states of all rows, each row with its trial's config: what
+    ``WalkState.new`` and ``BrainState.new`` give for one config (the first run drawn from
+    the row's walk stream)."""
+    u0 = walk_streams.uniform(np.arange(n))
+    rows_cfg = np.repeat(pset, R)
+    time_left = np.empty(n)
+    alpha = np.empty(n)
+    beta = np.empty(n)
+    for c, cfg in enumerate(cfgs):
+        sel = rows_cfg == c
+        time_left[sel] = run_duration_s(u0[sel], cfg.walk)
+        alpha[sel] = float(cfg.decision.alpha0)
+        beta[sel] = float(cfg.decision.beta0)
+    z = np.zeros(n, dtype=np.int64)
+    walk = WalkState(mode=np.full(n, FORWARD, dtype=np.int8), time_left=time_left,
+                     run_left=np.zeros(n), turn_dir=np.ones(n), tau_timer=np.zeros(n),
+                     resume_mode=np.full(n, FORWARD, dtype=np.int8), resume_left=np.zeros(n),
+                     n_runs=np.ones(n, dtype=np.int64), n_avoid=z.copy(), n_samples=z.copy())
+    state = brain.BrainState.new(n, cfgs[0].decision)
+    state.alpha[:] = alpha
+    state.beta[:] = beta
+    state.p[:] = betainc(alpha, beta, 0.5)
+    return walk, state
+
+
+def _records(seed, trial_ids, cfgs, pset, R, dt, t_end, trial_k, t_stop, fill, meta, st,
+             walk, rad, queue, changes, samples, log_samples) -> list:
+    T = trial_ids.size
+    shape = (T, R)
+    d_f = st.d_f.reshape(shape)
+    dtime = st.decision_time.reshape(shape)
+    p = st.p.reshape(shape)
+    p_dec = st.p_at_decision.reshape(shape)
+    alpha = st.alpha.reshape(shape)
+    beta = st.beta.reshape(shape)
+    m = metrics.trial_metrics(d_f, dtime, p_dec, fill, t_end, p_end=p)
+    m = {k: np.atleast_1d(np.asarray(v)) for k, v in m.items()}
+    eps = metrics.robot_costs(d_f, dtime, alpha, beta, fill, t_end)
+    sent = rad[2].reshape(shape)
+    lost = rad[3].reshape(shape)
+    dups = rad[5].reshape(shape)
+    n_recv = st.n_recv.reshape(shape)
+    qdrop = queue[4].reshape(shape)
+    per_robot = {
+        'robot_decision': d_f, 'robot_decision_time': dtime,
+        'robot_first_decision_time': st.first_decision_time.reshape(shape),
+        'robot_p_at_decision': p_dec, 'robot_n_changes': st.n_changes.reshape(shape),
+        'robot_alpha': alpha, 'robot_beta': beta, 'robot_p': p,
+        'robot_n_own': st.n_own.reshape(shape), 'robot_n_recv': n_recv, 'robot_cost': eps,
+        'robot_msgs_sent': sent, 'robot_msgs_lost': lost,
+        'robot_n_samples': walk.n_samples.reshape(shape),
+        'robot_n_avoid': walk.n_avoid.reshape(shape)}
+    per_robot = {k: v.tolist() for k, v in per_robot.items()}
+    ch = _group(changes.used(), T)
+    sm = _group(samples.used(), T) if log_samples else None
+    strategies = [c.strategy.strategy for c in cfgs]
+    records = []
+    for i in range(T):
+        k = int(trial_k[i])
+        rec = dict(seed=int(seed), trial=int(trial_ids[i]), strategy=strategies[pset[i]],
+                   n_robots=R, dt=dt, t_end=t_end, t_stop=float(t_stop[i]), steps=k,
+                   fill=float(fill[i]), **meta[i])
+        rec['decision_time'] = float(m['decision_time'][i])
+        rec['accuracy'] = float(m['accuracy'][i])
+        rec['n_decided'] = int(m['n_decided'][i])
+        rec['n_correct'] = int(m['n_correct'][i])
+        rec['all_decided'] = bool(m['all_decided'][i])
+        rec['cost'] = float(eps[i].sum())
+        rec['msgs_sent'] = int(sent[i].sum())
+        rec['msgs_lost'] = int(lost[i].sum())
+        rec['msgs_received'] = int(n_recv[i].sum())
+        rec['msgs_duplicates'] = int(dups[i].sum())
+        rec['msgs_queue_dropped'] = int(qdrop[i].sum())
+        for key, v in per_robot.items():
+            rec[key] = v[i]
+        c = ch[i]
+        rec['decision_changes'] = ([] if c is None else
+                                   list(zip(c[1].tolist(), c[2].tolist(), c[3].tolist(),
+                                            c[4].tolist())))
+        if log_samples:
+            s = sm[i]
+            if s is None:
+                rec['samples'] = dict(robot=[], time=[], x=[], y=[], obs=[])
+            else:
+                rec['samples'] = dict(robot=s[1].tolist(), time=s[2].tolist(),
+                                      x=s[3].tolist(), y=s[4].tolist(), obs=s[5].tolist())
+        records.append(rec)
+    return records
+
+
+def _group(cols: list, T: int) -> list:
+    """Split log columns (column 0 = trial) into one tuple of columns per trial, in order."""
+    out = [None] * T
+    if cols[0].size == 0:
+        return out
+    order = np.argsort(cols[0], kind='stable')
+    cols = [c[order] for c in cols]
+    cuts = np.searchsorted(cols[0], np.arange(T + 1))
+    for t in range(T):
+        a, b = cuts[t], cuts[t + 1]
+        if b > a:
+            out[t] = tuple(c[a:b] for c in cols)
+    return out

@@ -17,8 +17,10 @@ Three layers, so that most of it is testable without any I/O:
 
 Sensor sources are called in non-decreasing ``t`` across all robots (one event queue), with
 ``t`` in seconds since the gateway started; commands reach ``on_command(robot_id, t, v, omega)``
-in the same order. ``python -m swarm_sim.core.gateway --robots 5`` runs a virtual gateway
-with a synthetic source until interrupted.
+in the same order. :class:`WorldSource` makes the simulated arena (``core.live.LiveSim``) the
+robots' sensors and motors; ``virtual_swarm`` runs it behind a :class:`VirtualGateway`.
+``python -m swarm_sim.core.gateway --robots 5`` runs a virtual gateway with a synthetic source
+until interrupted.
 """
 
 from __future__ import annotations
@@ -102,6 +104,100 @@ class SyntheticSource:
         if self.vibrating(robot_id, t):
             z += self.vib * math.sin(2.0 * math.pi * self.vib_hz * t)
         return SensorSample((float(n[0]), float(n[1]), float(z)), self.tof_m(robot_id, t))
+
+
+class WorldSource:
+    """The simulated arena as the sensors and motors of virtual robots (``virtual_swarm``).
+
+    Robot ``i`` of the radio is row ``i - 1`` of ``live``'s World; radio time ``t`` is World
+    time. Use the object as the :data:`SensorSource` and its :meth:`on_command` as the
+    :data:`CommandSink` of :func:`make_sim`. The World is the one ``sim_node`` steps for the
+    same seed (pattern, start poses, motor offsets, accelerometer and ToF streams); here it is
+    stepped lazily, at its ``dt`` with the latest wheel command of every robot, as far as the
+    readings asked for need. An accelerometer sample at ``t`` is the World's sample nearest
+    ``t`` (the World samples at ``live.sensing.rate_hz`` on its own grid; a robot's crystal
+    error makes it skip or repeat one about every ``1 / (rate * ppm)`` s), and LiveSim
+    synthesises a chunk of samples at the end of its period from the poses then, so the World
+    runs at most one ``accel_chunk_s`` ahead of the radio; a command received at ``t`` drives
+    the World from its next step on (at most ``dt`` late, as in ``sim_node``). ToF readings are
+    those of the World's current step.
+
+    Args:
+        live: a ``swarm_sim.core.live.LiveSim``; it is reset here to trial 0 of ``seed``.
+        seed: the trial seed.
+        history_s: accelerometer samples kept for robots whose clocks lag the others, s.
+    """
+
+    def __init__(self, live, seed: int, history_s: float = 1.0):
+        if not 0.01 <= history_s <= 60.0:
+            raise ValueError(f'history_s={history_s} is out of range: must be in [0.01, 60]')
+        self.live = live
+        live.reset(int(seed))
+        self.n = int(live.config.n_robots)
+        self.rate = float(live.sensing.rate_hz)
+        self.commands = np.zeros((self.n, 2))
+        self.steps = 0
+        self.commands_received = 0
+        self._history = max(1, int(round(history_s * self.rate)))
+        self._chunks: deque = deque()     # (j0, j1, ax, ay, az): World samples [j0, j1)
+        self._j_end = 0
+        self._tof_m: np.ndarray | None = None
+
+    @property
+    def time(self) -> float:
+        """The World's time, s."""
+        return float(self.live.time)
+
+    def _step(self) -> None:
+        out = self.live.step(self.commands)
+        self.steps += 1
+        self._tof_m = None
+        a = out.accel
+        if a is not None:
+            j0 = int(round(a.t0 * a.rate_hz))
+            j1 = j0 + int(a.az.shape[1])
+            self._chunks.append((j0, j1, a.ax, a.ay, a.az))
+            self._j_end = j1
+
+    def advance(self, t: float) -> None:
+        """Step the World until its time reaches ``t`` (never back)."""
+        while self.live.time < t - 1e-9:
+            self._step()
+
+    def on_command(self, robot_id: int, t: float, v_mps: float, omega_rad_s: float) -> None:
+        """A robot's wheel command changed at ``t``: the World drives it from now on."""
+        self._row(robot_id)
+        self.advance(t)
+        self.commands[robot_id - 1] = (v_mps, omega_rad_s)
+        self.commands_received += 1
+
+    def _row(self, robot_id: int) -> int:
+        if not 1 <= robot_id <= self.n:
+            raise ValueError(f'robot_id={robot_id} is out of range: must be in [1, {self.n}]')
+        return robot_id - 1
+
+    def __call__(self, robot_id: int, t: float) -> SensorSample:
+        """The reading of robot ``robot_id`` at ``t``."""
+        i = self._row(robot_id)
+        self.advance(t)
+        j = max(0, int(round(t * self.rate)))
+        while self._j_end <= j:
+            self._step()
+        while len(self._chunks) > 1 and self._chunks[0][1] <= j - self._history:
+            self._chunks.popleft()
+        accel = None
+        for j0, j1, ax, ay, az in reversed(self._chunks):
+            if j0 <= j < j1:
+                k = j - j0
+                accel = (float(ax[i, k]), float(ay[i, k]), float(az[i, k]))
+                break
+        if accel is None:      # older than the history: the oldest sample kept
+            _, _, ax, ay, az = self._chunks[0]
+            accel = (float(ax[i, 0]), float(ay[i, 0]), float(az[i, 0]))
+        if self._tof_m is None:
+            self._tof_m = self.live.world.tof() / 1000.0
+        tof = self._tof_m[i]
+        return SensorSample(accel, (float(tof[0]), float(tof[1]), float(tof[2])))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -622,11 +718,16 @@ class VirtualGateway:
         record: keep ``(t, wire bytes, frame)`` of every frame written to the PC in
             :attr:`written` (and of those dropped while unplugged in :attr:`dropped`).
         max_pending: bytes of output held while the PC does not read; beyond it frames drop.
+        time_scale: simulated seconds per second of ``clock`` (a real-time factor: 2.0 runs
+            the robots, their IMU clocks and the channel twice as fast as the wall).
     """
 
     def __init__(self, sim: RadioSim, link_path: str | None = None,
                  clock: Callable[[], float] = time.monotonic, record: bool = False,
-                 max_pending: int = 65536):
+                 max_pending: int = 65536, time_scale: float = 1.0):
+        if not 0.01 <= time_scale <= 100.0:
+            raise ValueError(f'time_scale={time_scale} is out of range: must be in [0.01, 100]')
+        self.time_scale = float(time_scale)
         self.sim = sim
         self._tmpdir = None
         if link_path is None:
@@ -688,12 +789,13 @@ class VirtualGateway:
 
     @property
     def t0(self) -> float:
-        """The clock's reading at simulation time 0 (true sample times are t0 + tick_time)."""
+        """The clock's reading at simulation time 0 (true sample times are
+        ``t0 + tick_time / time_scale``)."""
         return self._t0
 
     def sim_time(self) -> float:
-        """Seconds since :meth:`start` (the simulation's clock)."""
-        return self.clock() - self._t0
+        """Simulated seconds since :meth:`start`: ``(clock() - t0) * time_scale``."""
+        return (self.clock() - self._t0) * self.time_scale
 
     @property
     def plugged(self) -> bool:
@@ -776,7 +878,7 @@ class VirtualGateway:
                     self._emit(t, frame)
                 if self._plugged and self._pending:
                     self._flush()
-                wait = self.sim.next_wake() - self.sim_time()
+                wait = (self.sim.next_wake() - self.sim_time()) / self.time_scale
                 wait = min(max(wait, 0.0), 0.05)
                 rlist = [self._wake_r] + ([self._master] if self._plugged else [])
                 wlist = [self._master] if self._plugged and self._pending else []

@@ -12,6 +12,9 @@ Motor offsets (PAPER.md): per robot per trial ``r_v ~ U(0.95, 1.05)``,
 ``r_v (1 - r_a)`` (left) and ``r_v (1 + r_a)`` (right), so the body moves with
 ``v' = r_v (v + r_a omega b / 2)`` and ``omega' = r_v (omega + 2 r_a v / b)``.
 
+The arithmetic is compiled (``kernels.drive_row``, ``kernels.undo_contacts``): ``drive`` runs
+it over all rows, the batch engine per trial.
+
 Integration: exact for commands held constant over the step (an arc): the chord
 ``v' dt sinc(omega' dt / 2)`` along ``heading + omega' dt / 2`` (the sinc as its series to the
 x^4 term: relative error below 3e-10 for ``|omega' dt| <= 0.25``, i.e. dt <= 50 ms at 5 rad/s).
@@ -33,6 +36,8 @@ import math
 
 import numpy as np
 
+from swarm_robot.core.jit import arg
+from swarm_sim.core import kernels
 from swarm_sim.core.arena import ArenaParams
 
 
@@ -59,10 +64,6 @@ class BodyParams:
 def _check(name, value, low, high):
     if not (low <= value <= high):
         raise ValueError(f'{name}={value} is out of range: must be in [{low}, {high}]')
-
-
-_TWO_PI = 2.0 * math.pi
-_INV_2PI = 1.0 / _TWO_PI
 
 
 def wrap_angle(a):
@@ -202,74 +203,37 @@ def drive(bodies: Bodies, v, omega, dt: float, arena: ArenaParams, body: BodyPar
     """Move every row for ``dt`` s under commands ``v`` (m/s), ``omega`` (rad/s), in place.
 
     Applies the motor offsets, integrates the arc, clamps to the walls and resolves robot
-    contact (see the module docstring). Returns the bool mask of rows whose translation was
-    undone by a robot contact this step.
+    contact (see the module docstring), with the compiled ``kernels.drive_row`` and
+    ``kernels.undo_contacts`` (the batch engine's). Returns the bool mask of rows whose
+    translation was undone by a robot contact this step.
     """
     b = bodies
-    ve = b.k_vv * v
-    ve += b.k_vw * omega
-    turn = b.k_wv * v
-    turn += b.k_ww * omega
-    turn *= dt                       # heading change this step
-    half = turn * 0.5
-    h2 = half * half
-    # chord = ve dt sinc(half), sinc = 1 - h2/6 + h2^2/120 (+ O(h2^3 / 5040))
-    chord = h2 * (1.0 / 120.0)
-    chord -= 1.0 / 6.0
-    chord *= h2
-    chord += 1.0
-    chord *= ve
-    chord *= dt
-    half += b.heading                # mid-step heading
-    ox, oy = b.x, b.y
-    r = body.radius_m
-    hi = arena.size_m - r
-    nx = np.cos(half)
-    nx *= chord
-    nx += ox
-    np.maximum(nx, r, out=nx)
-    np.minimum(nx, hi, out=nx)
-    ny = np.sin(half, out=half)
-    ny *= chord
-    ny += oy
-    np.maximum(ny, r, out=ny)
-    np.minimum(ny, hi, out=ny)
-    h = b.heading
-    h += turn
-    # keep headings in [-pi, pi] (cos/sin are faster there); turn is scratch from here
-    np.multiply(h, _INV_2PI, out=turn)
-    np.rint(turn, out=turn)
-    turn *= _TWO_PI
-    h -= turn
-    blocked = np.zeros(b.n, dtype=bool)
+    n = b.n
+    v = _f64(v, n)
+    omega = _f64(omega, n)
+    r = float(body.radius_m)
+    nx = np.empty(n)
+    ny = np.empty(n)
+    step_max = kernels.drive_rows(v, omega, float(dt), b.x, b.y, b.heading, b.k_vv, b.k_vw,
+                                  b.k_wv, b.k_ww, nx, ny, r, float(arena.size_m) - r)
+    blocked = np.zeros(n, dtype=bool)
     if pairs is not None:
-        pairs.d2 = _undo_contacts(nx, ny, ox, oy, pairs.pi, pairs.pj, (2.0 * r) ** 2, blocked)
+        pi, pj = pairs.pi, pairs.pj
+        d2 = np.empty(pi.size)
+        kernels.undo_contacts(nx, ny, b.x, b.y, pi, pj, 0, pi.size, (2.0 * r) ** 2, blocked,
+                              d2, np.empty(pi.size, dtype=np.int64))
+        pairs.d2 = d2
     b.x, b.y = nx, ny
     if pairs is not None:
-        np.abs(chord, out=chord)
-        pairs.moved(float(chord.max()) if chord.size else 0.0)
+        pairs.moved(float(step_max))
     return blocked
 
 
-def _undo_contacts(nx, ny, ox, oy, pi, pj, diam2, blocked):
-    # Pairs whose robots are both already put back are skipped: their old poses are what they
-    # are (never overlapping when the start poses were valid), so the loop always ends.
-    # Returns the pairs' squared distances at the final poses.
-    while True:
-        dx = nx[pi] - nx[pj]
-        dy = ny[pi] - ny[pj]
-        d2 = dx * dx
-        d2 += dy * dy
-        bad = d2 < diam2
-        if not bad.any():
-            return d2
-        bad &= ~(blocked[pi] & blocked[pj])
-        if not bad.any():
-            return d2
-        rows = np.concatenate((pi[bad], pj[bad]))
-        nx[rows] = ox[rows]
-        ny[rows] = oy[rows]
-        blocked[rows] = True
+def _f64(a, n: int) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    if a.shape != (n,):
+        a = np.broadcast_to(a, (n,))
+    return arg(a)
 
 
 def min_pair_distance(x, y, n_trials: int, n_robots: int) -> float:

@@ -18,7 +18,8 @@ The uniform is split by inverse transform (conditional rescaling), so one draw p
 all three. Each broadcast consumes exactly ``n_robots - 1`` uniforms of its sender's stream, in
 receiver-robot order, whatever happens; an ideal radio (no loss, no bursts, no duplicates,
 unlimited range) draws nothing. Latency is the caller's business (the batch engine delivers at
-the next step).
+the next step). The link model is the compiled ``kernels.radio_link`` / ``radio_send``, which
+``Radio.broadcast`` runs for each sender and the batch engine's trial loop calls as well.
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+
+from swarm_robot.core.jit import arg
+from swarm_sim.core import kernels
 
 
 @dataclass(frozen=True)
@@ -98,10 +102,7 @@ class Radio:
         self.lost = np.zeros(n, dtype=np.int64)
         self.received = np.zeros(n, dtype=np.int64)
         self.duplicates = np.zeros(n, dtype=np.int64)
-        self._slots = np.arange(max(n_robots - 1, 0))
-        # receiver robot of each slot, per sender robot: (R, R - 1)
-        self._slot_robot = self._slots[None, :] + (
-            self._slots[None, :] >= np.arange(n_robots)[:, None])
+        self._rp = kernels.radio_vector(params)
 
     def counts(self, rows: np.ndarray) -> dict:
         """Counters of ``rows`` (whole trials): sent, lost, received, duplicates per row."""
@@ -123,61 +124,41 @@ class Radio:
 
     def broadcast(self, senders: np.ndarray, values: np.ndarray, now: float, x: np.ndarray,
                   y: np.ndarray) -> Delivery:
-        """Offer one message from each row in ``senders`` (no repeats) to its trial's others."""
+        """Offer one message from each row in ``senders`` (no repeats) to its trial's others.
+
+        Runs the compiled ``kernels.radio_send`` (the batch engine's) for each sender.
+        """
         R = self.n_robots
-        senders = np.asarray(senders, dtype=np.int64)
+        senders = arg(np.asarray(senders, dtype=np.int64).reshape(-1))
         values = np.asarray(values)
         m = senders.size
-        self.sent[senders] += 1   # a row broadcasts at most once per call
-        if m == 0 or R < 2:
-            e = np.empty(0, dtype=np.int64)
-            return Delivery(e, e, values[:0], np.empty(0, dtype=bool))
-        ri = senders % R
-        slot_robot = self._slot_robot[ri]                                 # (m, R-1)
-        recv = (senders - ri)[:, None] + slot_robot
-        p = self.params
-        if p.ideal:
-            # counters of an ideal radio follow from ``sent`` (see ``counts``)
-            return Delivery(recv.ravel(), np.repeat(senders, R - 1),
-                            np.repeat(values, R - 1), np.zeros(recv.size, dtype=bool))
-        send = np.broadcast_to(senders[:, None], recv.shape)
-        vals = np.broadcast_to(values[:, None], recv.shape)
-        u = np.empty(recv.shape)
-        for k in range(R - 1):
-            u[:, k] = self.streams.uniform(senders)
-        q = np.full(recv.shape, p.drop_prob)
-        if p.bursty:
-            lam = 1.0 / p.ge_mean_good_s
-            mu = 1.0 / p.ge_mean_bad_s
-            kappa = lam + mu
-            pi_b = lam / kappa
-            s_idx = senders[:, None]
-            prev = self.link_bad[s_idx, slot_robot]
-            decay = np.exp(-kappa * (now - self.link_time[s_idx, slot_robot]))
-            p_b = np.where(prev, pi_b + (1.0 - pi_b) * decay, pi_b * (1.0 - decay))
-            bad = u < p_b
-            u = np.where(bad, _safe_div(u, p_b), _safe_div(u - p_b, 1.0 - p_b))
-            self.link_bad[s_idx, slot_robot] = bad
-            self.link_time[s_idx, slot_robot] = now
-            q = np.where(bad, p.ge_loss_bad, q)
-        ok = u >= q
-        u = _safe_div(u - q, 1.0 - q)
-        if p.range_m < math.inf:
-            dx = x[recv] - x[send]
-            dy = y[recv] - y[send]
-            ok &= dx * dx + dy * dy <= p.range_m * p.range_m
-        dup = ok & (u < p.dup_prob)
-        n = self.sent.size
-        self.lost[senders] += (R - 1) - ok.sum(axis=1)
-        r_ok = recv[ok]
-        self.received += np.bincount(r_ok, minlength=n)
-        d = dup[ok]
-        if d.any():
-            self.duplicates += np.bincount(r_ok[d], minlength=n)
-        return Delivery(r_ok, send[ok], vals[ok], d)
+        if m and (senders.min() < 0 or senders.max() >= self.sent.size):
+            raise IndexError(f'sender rows out of range [0, {self.sent.size - 1}]')
+        x, y = _c(x), _c(y)
+        if x.shape != (self.sent.size,) or y.shape != x.shape:
+            raise ValueError(f'x, y must hold one position per row ({self.sent.size})')
+        cap = m * max(R - 1, 0)
+        recv = np.empty(cap, dtype=np.int64)
+        send = np.empty(cap, dtype=np.int64)
+        vals = np.empty(cap, dtype=np.int64)
+        dup = np.empty(cap, dtype=bool)
+        if self.params.ideal or m == 0 or R < 2:
+            buf, pos = _NO_BUF, _NO_POS
+        else:
+            self.streams.top_up(R - 1, senders)
+            buf, pos = self.streams.arrays()
+        nd = kernels.broadcast_rows(
+            senders, arg(np.asarray(values, dtype=np.int64).reshape(-1)), float(now), R,
+            self._rp, x, y, self.link_bad, self.link_time, self.sent, self.lost,
+            self.received, self.duplicates, buf, pos, recv, send, vals, dup,
+            np.empty(max(R, 1), dtype=np.int64), np.empty(max(R, 1), dtype=bool))
+        return Delivery(recv[:nd], send[:nd], vals[:nd].astype(values.dtype, copy=False),
+                        dup[:nd])
 
 
-def _safe_div(a, b):
-    """a / b, 0 where b == 0 (rescaling a uniform after a certain event)."""
-    b = np.asarray(b, dtype=float)
-    return np.divide(a, b, out=np.zeros(np.broadcast(a, b).shape), where=b > 0.0)
+def _c(a) -> np.ndarray:
+    return arg(a, np.float64)
+
+
+_NO_BUF = np.zeros((1, 1))
+_NO_POS = np.zeros(1, dtype=np.int64)

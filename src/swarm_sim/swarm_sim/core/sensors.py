@@ -4,11 +4,13 @@ Three models, picked by name from ``SENSOR_MODELS`` (an explicit registry, STYLE
 
 ``ideal``
     The paper's simulation: the observation is the type of the tile under the robot's centre,
-    noise-free. No energy exists (``energy`` is NaN) and no random number is drawn.
+    noise-free. No energy exists (``energy`` is NaN) and no random number is drawn. Compiled
+    (``kernels.ideal_obs``; the batch engine's trial loop calls it too).
 ``gamma``
     The authors' released simulator (PAPER.md, "Where the authors' released code differs"): the
     energy E is drawn from a gamma distribution fitted per tile type (tile under the centre) and
-    thresholded at ``theta_e = 1.33``. One uniform per row per call.
+    thresholded at ``theta_e = 1.33``. One uniform per row per call. Compiled
+    (``kernels.gamma_energy``, with scipy's own gammaincinv; called by the trial loop too).
 ``accelerometer``
     A synthesised 350 Hz accelerometer stream over the 500 ms window, fed through the robot's
     own high-pass + RMS + theta_E (``swarm_robot.core.vibration``). Gravity on z, the tile's
@@ -52,12 +54,14 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
-from scipy.special import gammaincinv, ndtri
+from scipy.special import ndtri
 import yaml
 
+from swarm_robot.core.jit import arg
 from swarm_robot.core.params import SensingParams
 from swarm_robot.core.rng import Streams
 from swarm_robot.core.vibration import magnitude, observation, rms_energy
+from swarm_sim.core import kernels
 from swarm_sim.core.arena import ArenaParams, tile_index
 
 ACCEL_MODEL_YAML = Path(__file__).with_name('accel_model.yaml')
@@ -182,11 +186,12 @@ class IdealSensor:
         """Observation = 1 if the tile under the centre vibrates; energy NaN."""
         rows = _row_index(rows, streams)
         xy, heading = _check_pose(xy, heading, rows.size)
-        _, n = _dims(self.arena)
+        tile, n = _dims(self.arena)
         grid = pattern_grid(patterns, n)
         trial = _trials(trial_of_row, rows, streams.n, grid.shape[0])
-        col, row = tile_of(xy[:, 0], xy[:, 1], self.arena)
-        obs = (grid[trial, row, col] > 0).astype(np.int8)
+        obs = np.empty(rows.size, dtype=np.int8)
+        kernels.ideal_rows(arg(xy[:, 0]), arg(xy[:, 1]), arg(grid), arg(trial, np.int64),
+                           tile, n, obs)
         return obs, np.full(rows.size, np.nan)
 
 
@@ -231,18 +236,18 @@ class GammaSensor:
         """Energy drawn per tile type, thresholded at ``params.theta_e``."""
         rows = _row_index(rows, streams)
         xy, heading = _check_pose(xy, heading, rows.size)
-        _, n = _dims(self.arena)
+        tile, n = _dims(self.arena)
         grid = pattern_grid(patterns, n)
         trial = _trials(trial_of_row, rows, streams.n, grid.shape[0])
-        col, row = tile_of(xy[:, 0], xy[:, 1], self.arena)
-        vib = grid[trial, row, col] > 0
-        u = np.clip(streams.uniform(rows), _TINY, 1.0 - _TINY)
-        p = self.params
-        shape = np.where(vib, p.shape_vib, p.shape_still)
-        scale = np.where(vib, p.scale_vib, p.scale_still)
-        loc = np.where(vib, p.loc_vib, p.loc_still)
-        energy = loc + scale * gammaincinv(shape, u)
-        return observation(energy, p.theta_e), energy
+        obs = np.empty(rows.size, dtype=np.int8)
+        energy = np.empty(rows.size)
+        if rows.size:
+            rows = streams.top_up_for(rows)
+            buf, pos = streams.arrays()
+            kernels.gamma_rows(arg(xy[:, 0]), arg(xy[:, 1]), arg(grid), arg(trial, np.int64),
+                               tile, n, kernels.gamma_vector(self.params), rows, buf, pos, obs,
+                               energy)
+        return obs, energy
 
 
 # ---------------------------------------------------------------------------------------------

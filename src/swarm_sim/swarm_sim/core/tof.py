@@ -23,16 +23,19 @@ clipped at 0; a noisy reading beyond the range is inf). Noise draws come from a 
 rows with nothing within the cutoff are not computed at all. The batch engine uses
 cutoff = theta_c + 3 noise sd, because the walk reads ToF only through ``range < theta_c``;
 readings below the cutoff are bit-identical to the full computation.
+
+The geometry is compiled (``kernels.sensor_pose``, ``walls_full`` / ``walls_near``,
+``cone_disc``, ``tof_finish``); ``read_tof`` runs it over rows, the batch engine per row.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
-from scipy.special import ndtri
 
+from swarm_robot.core.jit import arg
+from swarm_sim.core import kernels
 from swarm_sim.core.arena import ArenaParams
 
 
@@ -76,48 +79,28 @@ class ToFParams:
         return 3.0 * self.noise_sd_mm / 1000.0
 
 
-class _Geometry:
-    """Per-parameter-set constants (cached)."""
-
-    def __init__(self, p: ToFParams):
-        a = np.radians(np.asarray(p.angles_deg, dtype=float))
-        self.ca = np.cos(a)
-        self.sa = np.sin(a)
-        h = math.radians(p.fov_deg) / 2.0
-        self.cos_h = math.cos(h)
-        self.sin_h = math.sin(h)
+def _vectors(p: ToFParams):
+    v = _VEC.get(p)
+    if v is None:
+        v = _VEC[p] = kernels.tof_vector(p)
+    return v
 
 
-_GEOM: dict = {}
+_VEC: dict = {}
 
 
-def _geometry(p: ToFParams) -> _Geometry:
-    g = _GEOM.get(p)
-    if g is None:
-        g = _GEOM[p] = _Geometry(p)
-    return g
+def _c(a) -> np.ndarray:
+    return arg(a, np.float64)
 
 
 def sensor_axes(heading: np.ndarray, p: ToFParams):
     """``(cos, sin)`` of every sensor axis: two arrays ``(k, n_sensors)``."""
-    g = _geometry(p)
-    c = np.cos(heading)[:, None]
-    s = np.sin(heading)[:, None]
-    return c * g.ca - s * g.sa, c * g.sa + s * g.ca
-
-
-def _cone_wall(d, c, side, g: '_Geometry') -> np.ndarray:
-    """Cone range to one wall per row: ``d`` (m, 1) perpendicular distances, ``c`` (m, ns)
-    cosine between each sensor axis and the wall's outward normal, ``side`` (m, ns) the
-    matching |sine|."""
-    cd = c * g.cos_h
-    cd += side * g.sin_h
-    cd[c >= g.cos_h] = 1.0
-    ok = cd > 1e-12
-    np.maximum(cd, 1e-12, out=cd)
-    t = d / cd
-    t[~ok] = np.inf
-    return t
+    tp, ca, sa = _vectors(p)
+    h = _c(heading).reshape(-1)
+    cphi = np.empty((h.size, ca.size))
+    sphi = np.empty((h.size, ca.size))
+    kernels.axes_rows(h, ca, sa, cphi, sphi)
+    return cphi, sphi
 
 
 def wall_ranges(sx, sy, cphi, sphi, arena: ArenaParams, p: ToFParams) -> np.ndarray:
@@ -125,44 +108,11 @@ def wall_ranges(sx, sy, cphi, sphi, arena: ArenaParams, p: ToFParams) -> np.ndar
 
     ``sx``, ``sy``: sensor positions (k,); ``cphi``, ``sphi``: axes ``(k, n_sensors)``.
     """
-    g = _geometry(p)
-    abs_s = np.abs(sphi)
-    abs_c = np.abs(cphi)
-    size = arena.size_m
-    sx = sx[:, None]
-    sy = sy[:, None]
-    out = _cone_wall(sx, -cphi, abs_s, g)
-    np.minimum(out, _cone_wall(size - sx, cphi, abs_s, g), out=out)
-    np.minimum(out, _cone_wall(sy, -sphi, abs_c, g), out=out)
-    np.minimum(out, _cone_wall(size - sy, sphi, abs_c, g), out=out)
-    return out
-
-
-def _near_wall_ranges(x, y, sx, sy, cphi, sphi, reach, arena: ArenaParams,
-                      p: ToFParams) -> np.ndarray:
-    """``wall_ranges`` restricted to walls whose centre distance is below ``reach`` (k,).
-
-    Exact for every reading below ``reach - offset``; needs ``size_m > 2 reach``.
-    """
-    g = _geometry(p)
-    size = arena.size_m
-    out = np.full(cphi.shape, np.inf)
-    ix = np.flatnonzero((x < reach) | (x > size - reach))   # a row is near one x wall at most
-    iy = np.flatnonzero((y < reach) | (y > size - reach))
-    mx = ix.size
-    if mx + iy.size == 0:
-        return out
-    sxi, syi = sx[ix], sy[iy]
-    lo_x, lo_y = x[ix] < size / 2.0, y[iy] < size / 2.0
-    d = np.concatenate((np.where(lo_x, sxi, size - sxi), np.where(lo_y, syi, size - syi)))
-    sign = np.concatenate((np.where(lo_x, -1.0, 1.0), np.where(lo_y, -1.0, 1.0)))
-    c = np.concatenate((cphi[ix], sphi[iy]))
-    c *= sign[:, None]
-    side = np.concatenate((sphi[ix], cphi[iy]))
-    np.abs(side, out=side)
-    t = _cone_wall(d[:, None], c, side, g)
-    out[ix] = t[:mx]
-    out[iy] = np.minimum(out[iy], t[mx:])
+    tp = _vectors(p)[0]
+    cphi, sphi = _c(cphi), _c(sphi)
+    out = np.empty(cphi.shape)
+    kernels.walls_rows(_c(sx), _c(sy), cphi, sphi, float(arena.size_m), tp[kernels.T_COS_H],
+                       tp[kernels.T_SIN_H], out)
     return out
 
 
@@ -172,24 +122,12 @@ def disc_ranges(sx, sy, cphi, sphi, cx, cy, radius: float, p: ToFParams) -> np.n
     ``sx, sy`` (m,): the sensing robot's sensor position; ``cphi, sphi`` (m, n_sensors): its
     axes; ``cx, cy`` (m,): the disc centre. inf when the cone misses the disc.
     """
-    g = _geometry(p)
-    dx = (cx - sx)[:, None]
-    dy = (cy - sy)[:, None]
-    dist = np.sqrt(dx * dx + dy * dy)
-    along = cphi * dx + sphi * dy          # D cos(beta)
-    across = np.abs(cphi * dy - sphi * dx)  # D |sin(beta)|
-    inside = along >= dist * g.cos_h
-    dcos = along * g.cos_h + across * g.sin_h   # D cos(delta)
-    dsin = across * g.cos_h - along * g.sin_h   # D sin(delta)
-    dcos = np.where(inside, dist, dcos)
-    dsin[inside] = 0.0
-    disc = radius * radius - dsin * dsin
-    miss = (disc < 0.0) | (dcos <= 0.0)
-    np.maximum(disc, 0.0, out=disc)
-    t = dcos - np.sqrt(disc)
-    t[miss] = np.inf
-    t[dist[:, 0] <= radius] = 0.0
-    return t
+    tp = _vectors(p)[0]
+    cphi, sphi = _c(cphi), _c(sphi)
+    out = np.empty(cphi.shape)
+    kernels.discs_rows(_c(sx), _c(sy), cphi, sphi, _c(cx), _c(cy), float(radius),
+                       tp[kernels.T_COS_H], tp[kernels.T_SIN_H], out)
+    return out
 
 
 def read_tof(x, y, heading, n_trials: int, n_robots: int, arena: ArenaParams,
@@ -208,6 +146,7 @@ def read_tof(x, y, heading, n_trials: int, n_robots: int, arena: ArenaParams,
         only: optional bool mask of the rows whose readings are wanted (the others stay inf;
             with ``cutoff_m`` only).
     """
+    x, y, heading = _c(x), _c(y), _c(heading)
     n = x.shape[0]
     ns = p.n_sensors
     if out is None:
@@ -221,48 +160,34 @@ def read_tof(x, y, heading, n_trials: int, n_robots: int, arena: ArenaParams,
         pi, pj = (base + iu).ravel(), (base + ju).ravel()
     else:
         pi, pj = pairs
+    pi = arg(pi, np.int64)
+    pj = arg(pj, np.int64)
     off = p.offset_m
     if cutoff_m is None:
         rows = np.arange(n)
         cut_rows = reach_rows = None
     else:
         # a row needs computing if a wall or a robot surface is within cutoff of its sensors
-        if np.ndim(cutoff_m) == 0:
-            cut = float(cutoff_m)
-            reach = cut + off
-        else:
-            cut = np.asarray(cutoff_m, dtype=float).reshape(n)
-            reach = cut + off
+        cut = np.asarray(cutoff_m, dtype=float).reshape(-1)
+        if cut.size != 1 and cut.size != n:
+            raise ValueError(f'cutoff_m has {cut.size} values: expected 1 or {n}')
+        reach = cut + off
         if not np.all(2.0 * reach < arena.size_m):
             raise ValueError(f'cutoff_m={cutoff_m} is out of range: must be below half the '
                              'arena minus the sensor offset')
-        half = arena.size_m / 2.0
-        wall_gap = np.abs(x - half)
-        np.maximum(wall_gap, np.abs(y - half), out=wall_gap)
-        need = wall_gap > half - reach
-        if p.see_robots and pi.size:
-            dx = x[pi] - x[pj]
-            dy = y[pi] - y[pj]
-            dd = np.sqrt(dx * dx + dy * dy) - radius_m
-            if np.ndim(reach) == 0:
-                near = dd < reach
-            else:
-                near = (dd < reach[pi]) | (dd < reach[pj])
-            if only is not None:
-                near &= only[pi] | only[pj]
-            if near.any():
-                pi, pj = pi[near], pj[near]
-                need[pi] = True
-                need[pj] = True
-            else:
-                pi = pj = pi[:0]
-        if only is not None:
-            need &= only
+        need = np.zeros(n, dtype=bool)
+        near = np.zeros(pi.size, dtype=bool)
+        use_only = only is not None
+        only_arr = (arg(only, bool) if use_only
+                    else np.zeros(1, dtype=bool))
+        kernels.tof_need(x, y, pi, pj, reach, float(radius_m), bool(p.see_robots),
+                         float(arena.size_m), only_arr, use_only, need, near)
+        pi, pj = pi[near], pj[near]
         rows = np.flatnonzero(need)
         if rows.size == 0:
             return out
-        cut_rows = cut if np.ndim(cut) == 0 else cut[rows]
-        reach_rows = reach if np.ndim(reach) == 0 else reach[rows]
+        cut_rows = cut if cut.size == 1 else cut[rows]
+        reach_rows = reach if reach.size == 1 else reach[rows]
     out[rows] = read_tof_rows(x, y, heading, rows, pi, pj, arena, p, radius_m, cut_rows,
                               reach_rows, streams)
     return out
@@ -277,53 +202,31 @@ def read_tof_rows(x, y, heading, rows, pi, pj, arena: ArenaParams, p: ToFParams,
     ``reach_rows`` = cutoff + sensor offset: only walls nearer than that to the centre are
     looked at and readings >= cutoff are inf.
     """
-    n = x.shape[0]
-    ns = p.n_sensors
-    off = p.offset_m
-    limit = p.max_range_m
-    h = heading[rows]
-    c = np.cos(h)
-    s = np.sin(h)
-    xr = x[rows]
-    yr = y[rows]
-    sx = xr + off * c
-    sy = yr + off * s
-    g = _geometry(p)
-    c = c[:, None]
-    s = s[:, None]
-    cphi = c * g.ca - s * g.sa
-    sphi = c * g.sa + s * g.ca
-    if cut_rows is None:
-        ranges = wall_ranges(sx, sy, cphi, sphi, arena, p)
+    tp, ca, sa = _vectors(p)
+    rows = arg(rows, np.int64)
+    out = np.empty((rows.size, ca.size))
+    if rows.size == 0:
+        return out
+    near_only = cut_rows is not None
+    if near_only:
+        cut = _c(cut_rows).reshape(-1)
+        reach = _c(reach_rows).reshape(-1)
     else:
-        ranges = _near_wall_ranges(xr, yr, sx, sy, cphi, sphi, reach_rows, arena, p)
-    if p.see_robots and pi.size:
-        # local index of each row inside ``rows``
-        pos = np.full(n, -1, dtype=np.int64)
-        pos[rows] = np.arange(rows.size)
-        a = np.concatenate((pi, pj))
-        b = np.concatenate((pj, pi))
-        la = pos[a]
-        keep = la >= 0
-        a, b, la = a[keep], b[keep], la[keep]
-        if a.size:
-            t = disc_ranges(sx[la], sy[la], cphi[la], sphi[la], x[b], y[b], radius_m, p)
-            np.minimum.at(ranges, la, t)
+        cut = reach = np.full(1, np.inf)
     if p.noise_sd_mm > 0.0:
         if streams is None:
             raise ValueError('noise_sd_mm > 0 needs per-row streams for the noise')
-        for k in range(ns):
-            u = streams.uniform(rows)
-            z = np.clip(ndtri(np.clip(u, 1e-300, None)), -3.0, 3.0)
-            col = ranges[:, k]
-            finite = np.isfinite(col)
-            col[finite] = np.maximum(col[finite] + z[finite] * (p.noise_sd_mm / 1000.0), 0.0)
-            ranges[:, k] = col
-    if cut_rows is None:
-        ranges[ranges > limit] = np.inf
-    elif np.ndim(cut_rows) == 0:
-        ranges[ranges >= min(cut_rows, np.nextafter(limit, np.inf))] = np.inf
+        streams.top_up(ca.size, rows)
+        buf, pos = streams.arrays()
     else:
-        ranges[(ranges > limit) | (ranges >= np.asarray(cut_rows)[:, None])] = np.inf
-    ranges *= 1000.0
-    return ranges
+        buf, pos = _NO_BUF, _NO_POS
+    kernels.tof_rows(rows, _c(x), _c(y), _c(heading), arg(pi, np.int64), arg(pj, np.int64),
+                     float(arena.size_m), tp, ca, sa,
+                     float(radius_m), cut, reach, near_only, buf, pos, out, np.empty(rows.size),
+                     np.empty(rows.size), np.empty(out.shape), np.empty(out.shape),
+                     np.full(len(x), -1, dtype=np.int64))
+    return out
+
+
+_NO_BUF = np.zeros((1, 1))
+_NO_POS = np.zeros(1, dtype=np.int64)

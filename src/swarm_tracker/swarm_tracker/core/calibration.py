@@ -8,6 +8,9 @@ Two file formats are read:
 - OpenCV ``FileStorage`` YAML/XML/JSON with ``camera_matrix`` (or ``K``) and
   ``distortion_coefficients`` (or ``dist_coeffs``/``D``), and optional ``image_width``/``height``.
 
+``camera_info_fields`` and ``calibration_from_camera_info`` convert to and from the fields of a
+sensor_msgs/CameraInfo (a simulated camera publishes its calibration with its frames).
+
 Undistortion is done on the detected marker corners (``undistort_points``), not on whole frames:
 the result is the same for the poses and costs microseconds instead of a full-frame remap.
 """
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import cv2
 import numpy as np
@@ -112,6 +116,77 @@ def distort_points(points: np.ndarray, calib: CameraCalibration) -> np.ndarray:
     obj = np.stack([xn, yn, np.ones_like(xn)], axis=1).reshape(-1, 1, 3)
     img, _ = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), k, calib.dist_coeffs)
     return img.reshape(pts.shape)
+
+
+@dataclass(frozen=True, eq=False)
+class CameraInfoFields:
+    """The fields of a sensor_msgs/CameraInfo for a calibrated pinhole camera.
+
+    ``k`` (3x3), ``r`` (3x3, identity: a monocular camera), ``p`` (3x4 = [K | 0]) row-major;
+    ``d`` the plumb_bob (k1, k2, p1, p2, k3) or rational_polynomial (8) coefficients.
+    """
+
+    width: int
+    height: int
+    distortion_model: str
+    d: tuple[float, ...]
+    k: tuple[float, ...]
+    r: tuple[float, ...]
+    p: tuple[float, ...]
+
+
+def camera_info_fields(calib: CameraCalibration) -> CameraInfoFields:
+    """The CameraInfo fields of ``calib`` (which must know its image size)."""
+    if calib.image_size is None:
+        raise ValueError('calibration has no image_size: CameraInfo needs width and height')
+    d = tuple(float(v) for v in calib.dist_coeffs)
+    if len(d) in (0, 4, 5):
+        d = (d + (0.0,) * 5)[:5]
+        model = 'plumb_bob'
+    elif len(d) == 8:
+        model = 'rational_polynomial'
+    else:
+        raise ValueError(f'dist_coeffs has {len(d)} values: CameraInfo takes plumb_bob (5) or '
+                         'rational_polynomial (8)')
+    k = calib.camera_matrix
+    p = np.hstack([k, np.zeros((3, 1))])
+    w, h = calib.image_size
+    return CameraInfoFields(int(w), int(h), model, d, tuple(float(v) for v in k.ravel()),
+                            tuple(float(v) for v in np.eye(3).ravel()),
+                            tuple(float(v) for v in p.ravel()))
+
+
+
+DISTORTION_MODELS = ('plumb_bob', 'rational_polynomial')
+
+
+def calibration_from_camera_info(width: int, height: int, distortion_model: str,
+                                 d: Sequence[float], k: Sequence[float]
+                                 ) -> CameraCalibration | None:
+    """The calibration in the fields of a sensor_msgs/CameraInfo; None if it is uncalibrated.
+
+    An all-zero ``k`` means an uncalibrated camera (the CameraInfo convention). ``d`` is read
+    as OpenCV's coefficients for 'plumb_bob' (5) and 'rational_polynomial' (8); an empty
+    ``d`` (any model) means no distortion.
+
+    Raises:
+        ValueError: for another distortion model (e.g. 'equidistant', a fisheye), or bad
+            values.
+    """
+    kk = np.asarray(k, dtype=np.float64).ravel()
+    if kk.size != 9:
+        raise ValueError(f'k has {kk.size} values: must be 9 (3 x 3, row-major)')
+    if not np.any(kk):
+        return None
+    dd = np.asarray(d, dtype=np.float64).ravel()
+    if dd.size and distortion_model not in DISTORTION_MODELS:
+        raise ValueError(f'distortion_model={distortion_model!r} is not supported: must be one '
+                         f'of {DISTORTION_MODELS}')
+    if int(width) < 1 or int(height) < 1:
+        raise ValueError(f'width={width}, height={height} is not allowed: the CameraInfo of a '
+                         'calibrated camera must give its image size')
+    return CameraCalibration(kk.reshape(3, 3), dd if dd.size else np.zeros(5),
+                             (int(width), int(height)))
 
 
 def _matrix(node: object, key: str, path: Path) -> np.ndarray:

@@ -4,7 +4,8 @@
 ``swarm-analysis track`` only feed it frames and times.
 
 Search strategy (``config.detection``): a full-frame search on the first frame, every
-``full_search_every`` frames, and while no homography is known; in between (``roi_tracking``)
+``full_search_every`` frames, while no homography is known, and whenever no robot has a recent
+enough pose to put a window around (after a gap in the frames); in between (``roi_tracking``)
 only windows around each robot's last image position, grown by how far it may have driven since
 (``max_speed_mps``). The camera is fixed, so the homography is refitted at each full search
 (from the corner markers seen then) and kept in between. A robot that is lost from its window is
@@ -98,6 +99,14 @@ class ArenaTracker:
         """Replace the continuity parameters (validated TrackingParams) at run time."""
         self.tracker.params = params
 
+    def set_calibration(self, calibration: CameraCalibration | None) -> None:
+        """Replace the camera calibration (e.g. from a CameraInfo); the homography is refitted.
+
+        The tracks are kept (they are in arena metres); the next frame is searched whole.
+        """
+        self.calibration = calibration
+        self._size = None
+
     def _frame_calibration(self, width: int, height: int) -> CameraCalibration | None:
         if self._size != (width, height):
             self._size = (width, height)
@@ -147,11 +156,15 @@ class ArenaTracker:
         det_cfg = self.config.detection
         full = (not det_cfg.roi_tracking or self.homography is None
                 or self._frames_since_full + 1 >= det_cfg.full_search_every)
+        rois = [] if full else self._rois(t, width, height)
+        # no window to search (every track older than max_age_s, e.g. after a gap in the
+        # frames): search the whole frame rather than nothing
+        full = full or not rois
         if full:
             det = self.detector.detect(gray)
             self._frames_since_full = 0
         else:
-            det = self.detector.detect_rois(gray, self._rois(t, width, height))
+            det = self.detector.detect_rois(gray, rois)
             self._frames_since_full += 1
         self.frames += 1
         und = undistort_points(det.corners, calib) if calib is not None else det.corners

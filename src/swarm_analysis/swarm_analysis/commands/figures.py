@@ -1,0 +1,49 @@
+"""``swarm-analysis figures``: figures (PNG + PDF) from result folders, never from memory.
+
+Example::
+
+    swarm-analysis figures --results out/reproduce --out out/reproduce/figures
+
+Walks ``--results`` for ``summary.json`` files written by run, compare, sweep, pso and
+reproduce and draws what each allows (``swarm_analysis.core.figures``): box plots of decision
+time and accuracy per strategy / over eta / over f (or loss, robots, difficulty), PSO
+convergence (C_i, personal bests, global best) and parameter mean +- std over the iterations,
+and the heat map of samples over the tiles. ``--json`` prints the list of files written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from swarm_analysis.core import experiments as ex
+from swarm_analysis.core.figures import make_figures
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the sub-command."""
+    p = subparsers.add_parser(
+        'figures', help='draw the figures of result folders (PNG + PDF)',
+        description='Make box plots, PSO convergence and heat-map figures from the result '
+                    'files under --results (docs/experiments.md).')
+    p.add_argument('--results', required=True, metavar='DIR', help='folder of results')
+    p.add_argument('--out', required=True, metavar='DIR', help='folder for the figures')
+    p.add_argument('--json', action='store_true', help='print the files written as JSON')
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Draw the figures; 0 on success (2 if there was nothing to draw)."""
+    made = make_figures(args.results, args.out)
+    doc = {'command': 'figures', 'figures': [
+        {'name': f.name, 'files': [str(p) for p in f.paths], 'axes': f.n_axes} for f in made]}
+    if args.json:
+        sys.stdout.write(ex.json_text(doc) + '\n')
+    else:
+        for f in made:
+            print(f'{f.name}: ' + ', '.join(str(p) for p in f.paths))
+    if not made:
+        print(f'swarm-analysis figures: no result files under {args.results}', file=sys.stderr)
+        return 2
+    return 0

@@ -1,0 +1,175 @@
+"""``swarm-analysis run``: one setting, N randomized trials, summary and tidy records.
+
+Example::
+
+    swarm-analysis run --strategy soft --eta 1000 --fill 0.48 --trials 100 --seed 1 --json \\
+        --out out/run-soft
+
+Runs trials 0..N-1 of ``--seed`` on the batch engine (``swarm_analysis.core.experiments``) and
+prints the summary: ``decision_time`` {mean, median, std, p90, n, mean_ci95} (s; T_end for
+trials some robot never decided), ``accuracy`` {mean, median, std, mean_ci95},
+``undecided_fraction`` (trials not fully decided), ``correct_fraction`` (robots with the right
+final decision), the setting, every robot parameter, the seed and the code version; ``wall_s``
+is the only field that changes between two runs with the same options. Without ``--params``
+the walk and decision parameters are the preset's (P* of PAPER.md for ``paper``).
+``--out DIR`` writes summary.json, trials.<fmt> (one row per trial), robots.<fmt> (one row per
+robot) and, with ``--samples``, samples.<fmt> (one row per observation).
+
+This module also holds the options and helpers the other experiment commands share.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import time
+
+from swarm_analysis.core import experiments as ex
+from swarm_analysis.core import stats
+from swarm_analysis.core.executors import EXECUTORS, make_executor
+from swarm_robot.core.params import PRESETS, STRATEGIES
+from swarm_sim.core.sensors import SENSOR_MODELS
+
+# shared options and helpers ------------------------------------------------------------------
+
+
+def add_setting_args(p: argparse.ArgumentParser, strategy: bool = True,
+                     trials: int | None = 100, fill: bool = True) -> None:
+    """Options that describe a setting (strategy, eta, fill, robots, preset, params, ...)."""
+    if strategy:
+        p.add_argument('--strategy', choices=STRATEGIES, default='soft',
+                       help='none = u-, positive = u+, soft = u^s (default soft)')
+    p.add_argument('--eta', type=float, default=None,
+                   help="soft-feedback eta (default: the preset's, 1000 for paper)")
+    if fill:
+        p.add_argument('--fill', type=float, default=0.48, help='fill ratio f (default 0.48)')
+    if trials is not None:
+        p.add_argument('--trials', type=int, default=trials,
+                       help=f'randomized trials per setting (default {trials})')
+    p.add_argument('--seed', type=int, default=1, help='seed of the trials (default 1)')
+    p.add_argument('--robots', type=int, default=5, help='swarm size (default 5)')
+    p.add_argument('--preset', choices=PRESETS, default='paper',
+                   help='robot and world preset (default paper)')
+    p.add_argument('--params', metavar='FILE.yaml', default=None,
+                   help='flat robot parameters on top of the preset (e.g. the best_params.yaml '
+                        'of swarm-analysis pso)')
+    p.add_argument('--dt', type=float, default=0.05, help='simulation step, s (default 0.05)')
+    p.add_argument('--t-end', type=float, default=1200.0, help='T_end, s (default 1200)')
+    p.add_argument('--loss', type=float, default=0.0,
+                   help='message drop probability (default 0)')
+    p.add_argument('--sensor', choices=sorted(SENSOR_MODELS), default=None,
+                   help="sensor model (default: the preset's: ideal for paper, gamma for "
+                        'rugbotsim)')
+
+
+def add_output_args(p: argparse.ArgumentParser) -> None:
+    """--json, --out, --format, --executor, --address, --workers, --no-progress."""
+    p.add_argument('--json', action='store_true', help='print the summary as JSON on stdout')
+    p.add_argument('--out', metavar='DIR', default=None,
+                   help='write summary.json and the tidy records into DIR')
+    p.add_argument('--format', choices=ex.FORMATS, default='parquet',
+                   help='record file format (default parquet)')
+    p.add_argument('--executor', choices=[k for k in EXECUTORS if k != 'inline'],
+                   default='local', help='local process pool (default) or a Ray cluster')
+    p.add_argument('--address', default='auto',
+                   help='Ray address: auto, HOST:PORT, or local (default auto)')
+    p.add_argument('--workers', type=int, default=None,
+                   help='local worker processes (default: os.cpu_count())')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
+
+
+def check_trials(n: int) -> None:
+    """--trials must be >= 1."""
+    if n < 1:
+        raise ValueError(f'--trials {n} is out of range: must be >= 1')
+
+
+def setting_from_args(args: argparse.Namespace, **change) -> ex.Setting:
+    """The ``Setting`` the options describe (``change`` overrides fields)."""
+    kw = dict(strategy=getattr(args, 'strategy', 'soft'), eta=args.eta,
+              fill=getattr(args, 'fill', 0.48), robots=args.robots, loss=args.loss,
+              sensor=args.sensor, dt=args.dt, t_end=args.t_end, preset=args.preset,
+              params_file=args.params)
+    kw.update(change)
+    return ex.Setting(**kw)
+
+
+@contextlib.contextmanager
+def executor_from_args(args: argparse.Namespace):
+    """The executor the options ask for, closed afterwards."""
+    ex_ = make_executor(args.executor, args.address, args.workers)
+    try:
+        yield ex_
+    finally:
+        ex_.close()
+
+
+@contextlib.contextmanager
+def progress_bar(args: argparse.Namespace, total: int, desc: str, unit: str = 'trial'):
+    """A tqdm bar on stderr (off with --no-progress or when stderr is not a terminal);
+    yields ``update(n)``."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True,
+               disable=True if args.no_progress else None)
+    try:
+        yield bar.update
+    finally:
+        bar.close()
+
+
+def emit(doc: dict, args: argparse.Namespace, text: str) -> None:
+    """``--json``: the document on stdout; else a short text."""
+    if args.json:
+        sys.stdout.write(ex.json_text(doc) + '\n')
+    else:
+        print(text)
+
+
+def fmt_summary(name: str, s: dict) -> str:
+    """One line: mean / median decision time, accuracy, undecided and correct shares."""
+    d, a = s['decision_time'], s['accuracy']
+    return (f'{name:<26} T_d mean {d["mean"]:7.1f} s  median {d["median"]:7.1f} s  '
+            f'p90 {d["p90"]:7.1f} s  accuracy {a["mean"]:.4f}  undecided '
+            f'{s["undecided_fraction"]:.3f}  correct {s["correct_fraction"]:.3f}')
+
+
+# the command ---------------------------------------------------------------------------------
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the sub-command."""
+    p = subparsers.add_parser(
+        'run', help='run one setting N times: decision time, accuracy, records',
+        description='Run N randomized trials of one setting on the batch engine and summarise '
+                    'them (docs/experiments.md).')
+    add_setting_args(p)
+    p.add_argument('--samples', action='store_true',
+                   help='also record every observation (samples.<fmt>, for the heat map)')
+    add_output_args(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the setting; 0 on success."""
+    check_trials(args.trials)
+    setting = setting_from_args(args)
+    wall0 = time.perf_counter()
+    with executor_from_args(args) as exe, progress_bar(args, args.trials, 'run') as update:
+        res = ex.run_experiment([setting], args.seed, range(args.trials), exe, update,
+                                log_samples=args.samples)
+    rows = res.trials[0]
+    summary = ex.summarize(rows, stats.stat_rng(args.seed, 0))
+    doc = {'command': 'run', 'kind': 'run'}
+    doc.update(summary)
+    doc.update({'seed': args.seed, 'setting': setting.to_dict(),
+                'parameters': ex.flat_params(setting), 'code_version': ex.code_version()})
+    doc['wall_s'] = time.perf_counter() - wall0
+    if args.out:
+        ex.write_results(args.out, {'trials': rows, 'robots': res.robots[0],
+                                    'samples': res.samples[0]}, doc, args.format)
+        print(f'wrote {args.out}/summary.json and records ({args.format})', file=sys.stderr)
+    emit(doc, args, fmt_summary(setting.label, summary))
+    return 0

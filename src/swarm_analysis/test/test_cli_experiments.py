@@ -1,0 +1,72 @@
+"""Tests of ``swarm-analysis run``, ``compare`` and ``sweep`` (in-process, tiny budgets)."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from swarm_analysis.cli import main
+
+TINY = ['--trials', '3', '--t-end', '100', '--dt', '0.1', '--no-progress', '--workers', '2']
+
+
+def _json(capsys, argv):
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def _without_wall(doc):
+    return {k: v for k, v in doc.items() if k != 'wall_s'}
+
+
+def test_run_json_fields_and_reproducible(capsys, tmp_path):
+    argv = ['run', '--strategy', 'soft', '--eta', '500', '--fill', '0.44', '--seed', '3',
+            '--json', *TINY]
+    a = _json(capsys, argv + ['--out', str(tmp_path / 'r'), '--samples'])
+    for key in ('mean', 'median', 'std', 'p90'):
+        assert key in a['decision_time']
+    assert {'accuracy', 'undecided_fraction', 'correct_fraction', 'seed', 'parameters',
+            'code_version', 'wall_s'} <= set(a)
+    assert a['seed'] == 3 and a['parameters']['eta'] == 500.0
+    assert a['parameters']['tau_ms'] == 2025.0          # P* without --params
+    assert a['setting']['fill'] == 0.44 and a['decision_time']['n'] == 3
+    b = _json(capsys, argv)
+    assert _without_wall(a) == _without_wall(b)
+    trials = pd.read_parquet(tmp_path / 'r' / 'trials.parquet')
+    assert len(trials) == 3 and set(trials['strategy']) == {'soft'}
+    assert trials['decision_time'].mean() == pytest.approx(a['decision_time']['mean'])
+    assert len(pd.read_parquet(tmp_path / 'r' / 'robots.parquet')) == 15
+    assert len(pd.read_parquet(tmp_path / 'r' / 'samples.parquet')) > 0
+    on_disk = json.loads((tmp_path / 'r' / 'summary.json').read_text())
+    assert on_disk['files']['trials'] == 'trials.parquet'
+
+
+def test_compare_keyed_by_strategy_with_changes(capsys, tmp_path):
+    doc = _json(capsys, ['compare', '--json', '--format', 'csv', '--out', str(tmp_path / 'c'),
+                         *TINY])
+    assert {'none', 'positive', 'soft'} <= set(doc)
+    ch = doc['soft']['change_vs']['positive']['decision_time']
+    assert set(ch) >= {'pct', 'pct_ci', 'diff', 'diff_ci'}
+    m_s, m_p = doc['soft']['decision_time']['mean'], doc['positive']['decision_time']['mean']
+    assert ch['pct'] == pytest.approx(100.0 * (m_s - m_p) / m_p)
+    df = pd.read_csv(tmp_path / 'c' / 'trials.csv')
+    assert sorted(df.groupby('strategy')['trial'].apply(list).tolist()) == [[0, 1, 2]] * 3
+
+
+@pytest.mark.parametrize('param,values,labels', [
+    ('eta', ['100', '1000'], ['none', 'positive', 'soft@eta=100', 'soft@eta=1000']),
+    ('loss', ['0', '0.5'], ['none@loss=0', 'soft@loss=0', 'none@loss=0.5', 'soft@loss=0.5']),
+])
+def test_sweep(capsys, param, values, labels):
+    doc = _json(capsys, ['sweep', param, '--values', *values, '--strategies', 'none', 'soft',
+                         '--json', *TINY])
+    assert list(doc['results']) == labels
+    soft = doc['results'][labels[-1]]
+    assert 'none' in soft['change_vs']
+
+
+def test_errors_exit_2(capsys):
+    assert main(['run', '--trials', '0']) == 2
+    assert 'out of range' in capsys.readouterr().err
+    assert main(['run', '--loss', '2', *TINY]) == 2
+    assert 'loss=2.0 is out of range' in capsys.readouterr().err
