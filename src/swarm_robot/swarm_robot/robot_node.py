@@ -62,11 +62,11 @@ MAX_DT_S = 1.0  # longest control step taken at once, s (longer gaps: the sim st
 def robot_generators(seed: int, robot_index: int) -> dict:
     """Generators of robot ``robot_index`` (0-based) of trial 0 of ``seed``, by kind.
 
-    The batch engine's layout (swarm_robot.core.rng): walk, message and radio streams.
+    The batch engine's layout (swarm_robot.core.rng): the walk stream (which the batch engine's
+    robots also draw their messages from) and the radio stream.
     """
     return {name: np.random.default_rng(child_seed(seed, 0, kind, robot_index))
-            for name, kind in (('walk', rng.WALK), ('message', rng.MESSAGE),
-                               ('radio', rng.RADIO))}
+            for name, kind in (('walk', rng.WALK), ('radio', rng.RADIO))}
 
 
 class RobotNode(Node):
@@ -102,8 +102,9 @@ class RobotNode(Node):
         self.cfg = config_from_dict(values, base)  # validates every value, names the bad one
 
         gens = robot_generators(int(g('seed')), self.robot_id - 1)
-        self.robot = Robot(self.robot_id, self.cfg, Streams([gens['walk']]),
-                           Streams([gens['message']]), gens['radio'],
+        # one stream for the walk and the messages, as the batch engine's robots have
+        walk = Streams([gens['walk']])
+        self.robot = Robot(self.robot_id, self.cfg, walk, walk, gens['radio'],
                            drop_prob=g('drop_prob'))
         self.period = float(g('control_period_s'))
         self.state_period = float(g('state_period_s'))

@@ -45,7 +45,8 @@ def test_cache_stamp_covers_every_dependency(tmp_path):
 
 
 def test_kernel_modules_register_their_dependencies():
-    from swarm_sim.core import batch_kernel, kernels as sim_kernels
+    from swarm_sim.core import batch_kernel
+    from swarm_sim.core import kernels as sim_kernels
     deps = jit._DEPS[os.path.realpath(batch_kernel.__file__)]
     for m in (kernels, sim_kernels, jit):
         assert os.path.realpath(m.__file__) in deps

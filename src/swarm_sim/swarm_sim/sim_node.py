@@ -83,15 +83,15 @@ from sensor_msgs.msg import CameraInfo, Image, Range
 
 from swarm_msgs.msg import AccelChunk, Arena
 from swarm_robot import qos
+from swarm_robot.core import rng
 from swarm_robot.node_utils import plain, run_node
 from swarm_sim.core.live import ACCEL_MODELS, LiveSim
 from swarm_sim.core.world import WorldConfig
 
 TOF_NAMES = ('center', 'left', 'right')
 TOF_FOV_RAD = math.radians(27.0)
-# seed stream of the camera's sensor noise: child_seed(seed, 0, CAMERA_STREAM), next after
-# swarm_robot.core.rng's kinds (PATTERN .. TOF = 0 .. 7)
-CAMERA_STREAM = 8
+# seed stream of the camera's sensor noise (swarm_robot.core.rng's layout)
+CAMERA_STREAM = rng.CAMERA
 
 
 def to_time(t: float) -> Time:
@@ -177,6 +177,7 @@ class SimNode(Node):
             self.create_subscription(Twist, f'{ns}/cmd_vel',
                                      lambda m, k=i - 1: self._on_cmd(k, m), qos.STATE)
         self._publish_arena()
+        self._ranges = self._make_ranges()
         self._wall_start = None
         self._created = time.monotonic()
         self._step_wall = time.monotonic()
@@ -345,18 +346,30 @@ class SimNode(Node):
             self.accel_pub[i].publish(msg)
 
     def _publish_tof(self, stamp):
-        tof = self.sim.world.tof() / 1000.0
+        # the step's own observation: its ToF was computed with the poses (one cast a step)
+        tof = self.sim.last_obs.tof_mm / 1000.0
         for i in range(self.n):
             for j in range(3):
-                r = Range()
+                r = self._ranges[i][j]
                 r.header.stamp = stamp
-                r.header.frame_id = f'robot_{i + 1}/tof_{TOF_NAMES[j]}'
+                r.range = float(tof[i, j]) if math.isfinite(tof[i, j]) else math.inf
+                self.tof_pub[i][j].publish(r)
+
+    def _make_ranges(self):
+        """One Range message per sensor, filled once; a step only sets stamp and range."""
+        out = []
+        for i in range(self.n):
+            row = []
+            for name in TOF_NAMES:
+                r = Range()
+                r.header.frame_id = f'robot_{i + 1}/tof_{name}'
                 r.radiation_type = Range.INFRARED
                 r.field_of_view = TOF_FOV_RAD
                 r.min_range = 0.0
                 r.max_range = 1.0
-                r.range = float(tof[i, j]) if math.isfinite(tof[i, j]) else math.inf
-                self.tof_pub[i][j].publish(r)
+                row.append(r)
+            out.append(row)
+        return out
 
     def _publish_poses(self, stamp):
         poses = self.sim.world.poses

@@ -225,10 +225,35 @@ def test_each_kernel_is_compiled_for_one_signature():
     # the numpy-level API and the batch engine call every kernel with the same types, so a
     # process compiles (or loads) each once; a second signature means a second compile
     from swarm_robot.core import kernels as rk
-    from swarm_sim.core import batch_kernel, kernels as sk
+    from swarm_sim.core import batch_kernel
+    from swarm_sim.core import kernels as sk
     run_batch(_mixed_configs(), 1, 3, WORLD, RadioParams(drop_prob=0.1), t_end=30)
     for mod in (rk, sk, batch_kernel):
         for name, obj in vars(mod).items():
             sigs = getattr(obj, 'signatures', None)
             if sigs is not None:
                 assert len(sigs) <= 1, (mod.__name__, name, sigs)
+
+
+@pytest.mark.slow
+def test_a_fresh_process_loads_the_kernels_from_the_cache():
+    # numba caches compiled kernels on disk: once this process has compiled (or loaded) them,
+    # a fresh process compiles nothing
+    import subprocess
+    import sys
+
+    from swarm_robot.core.walk import run_duration_s
+    run_batch(preset('paper'), 0, 1, t_end=1.0)
+    run_duration_s([0.5], preset('paper').walk)
+    code = ('from swarm_robot.core.params import preset\n'
+            'from swarm_robot.core import kernels as rk\n'
+            'from swarm_sim.core import batch_kernel as bk\n'
+            'from swarm_sim.core.batch import run_batch\n'
+            'run_batch(preset("paper"), 0, 1, t_end=1.0)\n'
+            's = [bk.run_trials.stats, rk.run_durations.stats]\n'
+            'print(sum(sum(x.cache_misses.values()) for x in s),'
+            ' sum(sum(x.cache_hits.values()) for x in s))\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True, timeout=300)
+    misses, hits = (int(v) for v in out.stdout.split()[-2:])
+    assert (misses, hits) == (0, 2)

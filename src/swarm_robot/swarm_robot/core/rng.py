@@ -24,7 +24,7 @@ DEFAULT_BUFFER = 256
 # The seed layout of a trial: ``child_seed(seed, trial, KIND)`` for the trial-wide draws and
 # ``child_seed(seed, trial, KIND, robot)`` for robot ``robot`` (0-based). One layout for the
 # batch engine, the sim node and the robot nodes, so a live robot can replay a batch robot.
-PATTERN, POSES, MOTORS, WALK, MESSAGE, SENSOR, RADIO, TOF = range(8)
+PATTERN, POSES, MOTORS, WALK, MESSAGE, SENSOR, RADIO, TOF, CAMERA = range(9)
 
 
 def spawn_generators(seed: int | np.random.SeedSequence, n: int) -> list[np.random.Generator]:

@@ -71,6 +71,7 @@ from swarm_sim.core.world import (
 
 EPS_T = 1e-9
 WALK_BUFFER = 1024          # uniforms buffered per row (refills are rare; values do not change)
+WALK_BUFFER_TOTAL = 1 << 24  # ... but at most this many in all (128 MB), at least 64 per row
 STREAM_BUFFER = 256         # the other streams' buffers (the radio's: at least 8 (R - 1))
 MAX_STEPS_PER_CALL = 4000   # the trial loop returns to Python at least this often
 LOG_PER_ROW = (4, 64)       # first capacity of the decision-change and sample logs, per row
@@ -217,7 +218,8 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
     sensor_kind, gp = _sensor_kind(sensor)
     tile_m, k_tiles = float(world.arena.tile_m), int(world.arena.tiles_per_side)
 
-    walk_streams = Streams(robot_generators(seed, trial_ids, WALK, R), buffer=WALK_BUFFER)
+    walk_buffer = int(min(WALK_BUFFER, max(64, WALK_BUFFER_TOTAL // n)))
+    walk_streams = Streams(robot_generators(seed, trial_ids, WALK, R), buffer=walk_buffer)
     sensor_streams = (None if sensor_kind == bk.SENSOR_IDEAL
                       else Streams(robot_generators(seed, trial_ids, SENSOR, R), STREAM_BUFFER))
     tof_streams = (Streams(robot_generators(seed, trial_ids, TOF, R), STREAM_BUFFER)

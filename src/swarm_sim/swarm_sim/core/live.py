@@ -87,7 +87,7 @@ class LiveSim:
 
     def reset(self, seed: int):
         """Trial 0 of ``seed``: the batch engine's pattern, start poses and motor offsets."""
-        obs = self.world.reset(seed, 0)
+        obs = self.last_obs = self.world.reset(seed, 0)
         n = self.config.n_robots
         self.accel_streams = Streams([np.random.default_rng(child_seed(seed, 0, rng.SENSOR, i))
                                       for i in range(n)])
@@ -108,7 +108,7 @@ class LiveSim:
         """Hold ``commands`` (n, 2: v m/s, omega rad/s) for one dt; report what is due."""
         cmd = np.asarray(commands, dtype=float)
         self._moving = (np.abs(cmd[:, 0]) > 1e-9) | (np.abs(cmd[:, 1]) > 1e-9)
-        self.world.step(cmd)
+        self.last_obs = self.world.step(cmd)  # poses and ToF of the new state
         t = self.world.time
         eps = 1e-9
         tof_due = t + eps >= self._next_tof
