@@ -189,7 +189,12 @@ start() {  # start NAME cmd...
 }
 stop_all() {
   local name pid
-  # the recorder last, so it sees everything the others published
+  # the source of /clock first (so nothing steps on while the robots stop), the recorder last
+  # (so it sees everything the others published)
+  for name in sim_node virtual_swarm radio_bridge; do
+    [ -n "${PID[$name]:-}" ] && kill -INT "${PID[$name]}" 2>/dev/null
+  done
+  wait_gone 5 sim_node virtual_swarm radio_bridge
   for name in "${ORDER[@]}"; do
     [ "$name" = recorder ] && continue
     pid=${PID[$name]}; kill -INT "$pid" 2>/dev/null
@@ -206,7 +211,7 @@ wait_gone() {  # wait_gone SECONDS names...
   local end=$(( $(date +%s%N) + limit * 1000000000 )) name alive
   while [ "$(date +%s%N)" -lt "$end" ]; do
     alive=0
-    for name in "$@"; do kill -0 "${PID[$name]}" 2>/dev/null && alive=1; done
+    for name in "$@"; do [ -n "${PID[$name]:-}" ] && kill -0 "${PID[$name]}" 2>/dev/null && alive=1; done
     [ "$alive" = 0 ] && return 0
     sleep 0.1
   done

@@ -32,7 +32,10 @@ req_stamp="$VENV/.swarm-requirements.sha256"
 req_hash=$(sha256sum "$ROOT/requirements.txt" | cut -d' ' -f1)
 if [ "$(cat "$req_stamp" 2>/dev/null)" != "$req_hash" ]; then
   say "installing pinned requirements (about a minute on a fresh machine)"
-  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$ROOT/requirements.txt"
+  # (this machine kind's pip.conf names extra local indexes that may not exist: their
+  #  "Location ... is ignored" warnings are noise and are filtered out)
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$ROOT/requirements.txt" \
+    2> >(grep -v "is ignored: it is neither a file nor a directory" >&2)
   echo "$req_hash" > "$req_stamp"
 fi
 

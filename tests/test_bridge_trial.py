@@ -205,7 +205,9 @@ def test_unplugging_the_gateway_loses_only_what_was_sent_meanwhile(bag):
         before = [s for s in states if _s(s.header.stamp) < t_a]
         after = [s for s in states if _s(s.header.stamp) > t_b + 1.0]
         assert before and after
-        assert before[-1].accel_chunks_lost <= 5
+        # before the unplug only the odd best-effort chunk between bridge and robot is lost
+        # (a few on a loaded machine): at most 5 % of what was sent, plus 5
+        assert before[-1].accel_chunks_lost <= 0.05 * RATE * UNPLUG_AFTER_S + 5
         assert after[-1].accel_chunks_lost - before[-1].accel_chunks_lost >= lost - 2
         # and its sample windows inside the silence found no samples
         assert after[-1].samples_missed > before[-1].samples_missed

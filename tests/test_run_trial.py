@@ -139,10 +139,10 @@ def test_killing_a_robot_ends_the_trial_with_a_clear_error(tmp_path):
     try:
         pids = out / 'pids.txt'
         assert wait_until(lambda: pids.is_file() and 'sim_node' in pids.read_text(), 60)
-        log = out / 'logs' / 'robot_2.log'
-        # wait until the trial is running (robot 2 has logged its start and time has passed);
+        log = out / 'logs' / 'sim_node.log'
+        # wait until the trial is running (the sim has started the clock) and time has passed;
         # with P* no robot can decide before ~200 s of sim time (theta_o = 85 samples)
-        assert wait_until(lambda: log.is_file() and 'strategy=none' in log.read_text(), 60)
+        assert wait_until(lambda: log.is_file() and 'clock started' in log.read_text(), 90)
         time.sleep(2)
         pid = int(dict(line.split() for line in pids.read_text().splitlines())['robot_2'])
         os.kill(pid, signal.SIGKILL)
@@ -182,3 +182,22 @@ def test_the_bag_reads_as_sample_records_for_the_analyses(trial):
     sim = json.loads(r.stdout)
     assert sim['r_time_between_samples'] == pytest.approx(1.0)
     assert sim['r_distance_between_samples'] == pytest.approx(1.0)
+
+
+def test_lockstep_trial_waits_for_every_robot(tmp_path):
+    """--lockstep: the sim steps only when every robot has answered the previous step."""
+    import re
+
+    out = tmp_path / 'lockstep'
+    r = run_trial(out, '--strategy', 'positive', '--fill', '0.48', '--seed', '3', '--robots',
+                  '2', '--t-end', '15', '--lockstep', '--no-record', '--params', str(FAST))
+    assert r.returncode == 0, r.stderr[-3000:]
+    result = json.loads((out / 'result.json').read_text())
+    assert result['end_reason'] in ('all_decided', 't_end')
+    log = (out / 'logs' / 'sim_node.log').read_text()
+    steps, late = map(int, re.search(r'after (\d+) steps.*late lock-step steps (\d+)',
+                                     log).groups())
+    assert steps >= 15 / 0.05 * 0.9 or result['end_reason'] == 'all_decided'
+    # a step goes ahead without a robot only after lockstep_timeout_s (2 s) of waiting; that
+    # happens a few times a trial here (known issue, see docs/live-trial.md): at most 5 %
+    assert late <= 0.05 * steps, f'{late} of {steps} lock-step steps went ahead without a robot'

@@ -45,6 +45,7 @@ import numpy as np
 from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Range
 
 from swarm_msgs.msg import AccelChunk, Opinion, RobotState
@@ -52,7 +53,7 @@ from swarm_robot import qos
 from swarm_robot.core import rng
 from swarm_robot.core.params import config_from_dict, config_to_dict, param_specs, preset, PRESETS
 from swarm_robot.core.rng import child_seed, Streams
-from swarm_robot.core.robot import Robot
+from swarm_robot.core.robot import Robot, warm_up
 from swarm_robot.node_utils import descriptor, plain, run_node
 
 TOF_TOPICS = ('tof/center', 'tof/left', 'tof/right')
@@ -101,6 +102,9 @@ class RobotNode(Node):
             values[name] = self.get_parameter(name).value
         self.cfg = config_from_dict(values, base)  # validates every value, names the bad one
 
+        # load every compiled kernel now (from numba's cache), not at the first sample or the
+        # first message, where it would hold up a lock-step sim
+        warm_up()
         gens = robot_generators(int(g('seed')), self.robot_id - 1)
         # one stream for the walk and the messages, as the batch engine's robots have
         walk = Streams([gens['walk']])
@@ -118,7 +122,14 @@ class RobotNode(Node):
         self.create_subscription(Opinion, '/swarm/broadcast', self._on_opinion, qos.BROADCAST)
         self._last_tick = None
         self._last_state = -math.inf
-        self.timer = self.create_timer(self.period, self._tick)
+        if self.get_parameter('use_sim_time').value:
+            # on sim time the control period is counted on /clock itself: every clock message
+            # is looked at, so a step of the sim is never skipped (rclpy's sim-time timers were
+            # seen to miss a period now and then, which stalls a lock-step sim)
+            self._next_tick = None
+            self.create_subscription(ClockMsg, '/clock', self._on_clock, 10)
+        else:
+            self.timer = self.create_timer(self.period, self._tick)
         self.get_logger().info(
             f'robot {self.robot_id}: strategy={self.cfg.strategy.strategy} '
             f'preset={g("preset")} seed={g("seed")} drop_prob={g("drop_prob")}')
@@ -155,8 +166,20 @@ class RobotNode(Node):
                 f'rejected a malformed opinion (sender {msg.sender_id}, seq {msg.seq}, '
                 f'value {msg.value})', throttle_duration_sec=5.0)
 
-    def _tick(self):
-        now = self.now_s()
+    def _on_clock(self, msg: ClockMsg):
+        now = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if self._next_tick is None:  # the first clock seen: t = 0 starts the count, later
+            self._next_tick = now + self.period if now <= 0.0 else now  # times tick at once
+            if now <= 0.0:
+                return
+        if now + 1e-6 < self._next_tick:
+            return
+        missed = int((now + 1e-6 - self._next_tick) // self.period)
+        self._next_tick += (missed + 1) * self.period
+        self._tick(now)
+
+    def _tick(self, now: float | None = None):
+        now = self.now_s() if now is None else now
         # the sim may advance more than one period between two callbacks when this process
         # falls behind: the walk is timed by the sim time that really passed
         if self._last_tick is None or now <= self._last_tick:

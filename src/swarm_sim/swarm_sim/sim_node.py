@@ -158,7 +158,7 @@ class SimNode(Node):
             self._setup_camera()
 
         self.cmd = np.zeros((self.n, 2))
-        self.cmd_count = np.zeros(self.n, dtype=np.int64)
+        self.answered = np.zeros(self.n, dtype=bool)  # a command came since the last step
         self.malformed = 0
         self.late_steps = 0
         self.steps = 0
@@ -275,12 +275,12 @@ class SimNode(Node):
                                       throttle_duration_sec=5.0)
             return
         self.cmd[k] = (v, om)
-        self.cmd_count[k] += 1
+        self.answered[k] = True
         if self.lockstep and self._wall_start is not None and self._all_answered():
             self._do_step()
 
     def _all_answered(self) -> bool:
-        return bool((self.cmd_count >= self.steps).all())
+        return bool(self.answered.all())
 
     def _robots_ready(self) -> bool:
         """Every robot is up, and every listener that must not miss its first messages (the
@@ -294,9 +294,17 @@ class SimNode(Node):
     def _tick(self):
         now = time.monotonic()
         if self._wall_start is None:
-            if not self._robots_ready() and now - self._created < self.wait_for_robots_s:
+            ready = self._robots_ready()
+            if not ready and now - self._created < self.wait_for_robots_s:
                 return
+            if ready:
+                self.get_logger().info(f'clock started: all {self.n} robots and listeners ready')
+            else:
+                self.get_logger().warning(
+                    f'clock started after waiting {self.wait_for_robots_s} s, without every '
+                    'robot or listener ready')
             self._wall_start = now
+            self.answered[:] = True  # nothing to answer before the first step
             self._publish_clock()
             return
         if self.t_stop and self.sim.time >= self.t_stop:
@@ -318,6 +326,7 @@ class SimNode(Node):
     def _do_step(self):
         out = self.sim.step(self.cmd)
         self.steps += 1
+        self.answered[:] = False
         self._step_wall = time.monotonic()
         stamp = to_time(out.time)
         self._publish_clock()
