@@ -321,15 +321,20 @@ def read_bag_records(path: str | Path, run_name: str | None = None, size_m: floa
             t = s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
             k = int(np.clip(np.searchsorted(track[:, 0], t, side='right') - 1, 0,
                             len(track) - 1))
-            cols['robot'].append(rid)
-            cols['t'].append(t)
-            cols['x'].append(track[k, 1])
-            cols['y'].append(track[k, 2])
-            cols['energy'].append(s.last_energy)
-            cols['obs'].append(1 if s.own_positive > prev_pos else 0)
-            cols['alpha'].append(s.alpha)
-            cols['beta'].append(s.beta)
-            cols['belief'].append(s.belief)
+            # two windows may complete within one control step (one state for both): each
+            # observation is a sample, at that state's time and pose, its ones first
+            n_new = s.own_observations - prev_n
+            ones = s.own_positive - prev_pos
+            for j in range(n_new):
+                cols['robot'].append(rid)
+                cols['t'].append(t)
+                cols['x'].append(track[k, 1])
+                cols['y'].append(track[k, 2])
+                cols['energy'].append(s.last_energy if j == n_new - 1 else np.nan)
+                cols['obs'].append(1 if j < ones else 0)
+                cols['alpha'].append(s.alpha)
+                cols['beta'].append(s.beta)
+                cols['belief'].append(s.belief)
             prev_n, prev_pos = s.own_observations, s.own_positive
     if not cols['t']:
         raise ValueError(f'{path}: no robot states with observations in this bag')
