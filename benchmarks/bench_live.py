@@ -90,6 +90,7 @@ def run(robots: int, t_end: float, rtf: float, lockstep: bool, record: bool) -> 
             nodes[name] = {'cpu_s': last[name] - first[name], 'cpu_pct': 100 * (
                 last[name] - first[name]) / wall, 'pss_mb': mem.get(name)}
     return {'robots': robots, 'lockstep': lockstep, 'record': record, 'rtf': res['rtf'],
+            'end_reason': res['end_reason'],
             'sim_s': res['end_time'], 'nodes': nodes}
 
 
@@ -126,7 +127,8 @@ def main(argv=None) -> int:
             cpu = sum(v['cpu_pct'] for v in vs) / len(vs)
             mem = [v['pss_mb'] for v in vs if v['pss_mb'] is not None]
             pss = f'{sum(mem) / len(mem):.0f}' if mem else '-'
-            lead = f'| {r["robots"]} | {r["rtf"]:.1f} ' if k == 0 else '| | '
+            rtf = 'n/a (clock never ran)' if r['rtf'] is None else f'{r["rtf"]:.1f}'
+            lead = f'| {r["robots"]} | {rtf} ' if k == 0 else '| | '
             print(f'{lead}| {g} | {cpu:.0f} | {pss} |')
     return 0
 

@@ -236,7 +236,7 @@ for i in $(seq 1 "$ROBOTS"); do
 done
 if [ "$BACKEND" = sim ]; then
   EXTRA=0; [ "$RECORD" = true ] && EXTRA=1
-  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA" -p "camera:=$CAMERA"
+  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA" -p "wait_for_robots_s:=$(( 30 + 3 * ROBOTS )).0" -p "camera:=$CAMERA"
 else
   # the bridge publishes /clock (trial time) and /arena, so every other node runs as in a sim trial
   if [ -z "$PORT" ]; then

@@ -16,7 +16,9 @@ Parameters (all read-only):
     robot_ids (int[], default [1, 2, 3, 4, 5]): the robots of the trial, 1..65535.
     t_end (double, default 1200.0): trial time limit, s of sim time, (0, 1e6].
     lost_timeout_s (double, default 5.0): wall s without a state before a robot is lost.
-    stall_timeout_s (double, default 20.0): wall s without /clock progress before giving up.
+    startup_timeout_s (double, default 120.0): wall s to wait for /clock to start.
+    stall_timeout_s (double, default 20.0): wall s without /clock progress, once it ran,
+        before giving up.
     output (string, default ''): path of result.json to write ('' = do not write).
     trial_id (string, default ''), strategy (string, default 'soft'), eta (double, default
         1000.0), seed (int, default 0): copied into the result.
@@ -70,6 +72,10 @@ class TrialMonitor(Node):
             description='wall s without a state before a robot is lost',
             type=P.PARAMETER_DOUBLE,
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)], **ro))
+        self.declare_parameter('startup_timeout_s', 120.0, ParameterDescriptor(
+            description='wall s to wait for /clock to start before giving up',
+            type=P.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)], **ro))
         self.declare_parameter('stall_timeout_s', 20.0, ParameterDescriptor(
             description='wall s without clock progress before giving up',
             type=P.PARAMETER_DOUBLE,
@@ -92,6 +98,7 @@ class TrialMonitor(Node):
         self.t_end = float(g('t_end'))
         self.lost_timeout_s = float(g('lost_timeout_s'))
         self.stall_timeout_s = float(g('stall_timeout_s'))
+        self.startup_timeout_s = float(g('startup_timeout_s'))
         self.output = g('output')
 
         self.states: dict[int, RobotState] = {}
@@ -156,7 +163,7 @@ class TrialMonitor(Node):
                     f'robot {rid} lost: no state for {wall - heard:.1f} s of wall time')
         alive = [r for r in self.robot_ids if r not in self.lost]
         if self.fill is None:
-            if wall - self._start_wall > self.stall_timeout_s:
+            if wall - self._start_wall > self.startup_timeout_s:
                 self.get_logger().error('no /arena received: cannot score the trial')
                 self._finish('stalled', now)
             return
@@ -166,6 +173,11 @@ class TrialMonitor(Node):
             self._finish('t_end', now)
         elif not alive and self.states:
             self._finish('robots_lost', now)
+        elif self._clock_start is None:
+            if wall - self._start_wall > self.startup_timeout_s:
+                self.get_logger().error(
+                    f'/clock did not start within {self.startup_timeout_s} s')
+                self._finish('stalled', now)
         elif wall - self._last_clock[1] > self.stall_timeout_s:
             self.get_logger().error(f'/clock has not advanced for {self.stall_timeout_s} s')
             self._finish('stalled', now)
