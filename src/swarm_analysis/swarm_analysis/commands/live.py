@@ -19,24 +19,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from swarm_analysis.core.experiments import summarize
 from swarm_analysis.core.live import batch_twin, load_live_results
-
-
-def summarize(records: list[dict]) -> dict:
-    """The batch CLI's summary fields over trial records."""
-    t = np.array([r['decision_time'] for r in records], dtype=float)
-    acc = np.array([math.nan if r['accuracy'] is None else r['accuracy'] for r in records])
-    decided = np.array([bool(r['all_decided']) for r in records])
-    correct = np.array([r['n_correct'] == r['n_robots'] for r in records])
-    return {
-        'trials': len(records),
-        'decision_time': {'mean': float(t.mean()), 'median': float(np.median(t)),
-                          'std': float(t.std(ddof=1)) if t.size > 1 else 0.0,
-                          'p90': float(np.percentile(t, 90))},
-        'accuracy': {'mean': float(np.nanmean(acc))},
-        'undecided_fraction': float(1.0 - decided.mean()),
-        'correct_fraction': float(correct.mean()),
-    }
 
 
 def by_strategy(records: list[dict]) -> dict[str, list[dict]]:

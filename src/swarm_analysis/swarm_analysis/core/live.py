@@ -38,6 +38,26 @@ def robot_config(params: dict) -> RobotConfig:
     return config_from_dict({k: v for k, v in params.items() if k in PARAM_GROUP}, base)
 
 
+def trial_cost(res: dict) -> float:
+    """The paper's trial cost c_j (sum of the robots' eps_i) of a live result.json."""
+    import math
+
+    import numpy as np
+
+    from swarm_robot.core.metrics import robot_costs
+    robots = res.get('robots', [])
+    if not robots or res.get('fill') is None:
+        return math.nan
+    nan = float('nan')
+    eps = robot_costs(
+        np.array([r['decision'] for r in robots]),
+        np.array([nan if r['decision_time'] is None else r['decision_time'] for r in robots]),
+        np.array([nan if r['alpha'] is None else r['alpha'] for r in robots]),
+        np.array([nan if r['beta'] is None else r['beta'] for r in robots]),
+        float(res['fill']), float(res['t_end']))
+    return float(np.sum(eps))
+
+
 def load_live_results(root: str | Path) -> list[dict]:
     """One record per trial folder below ``root`` holding a result.json, sorted by (strategy,
     seed). Lost robots count as undecided (the monitor already scored them so)."""
@@ -47,6 +67,7 @@ def load_live_results(root: str | Path) -> list[dict]:
         res = json.loads(res_path.read_text())
         rec = {k: res.get(k) for k in RECORD_KEYS}
         rec['n_robots'] = rec['n_robots'] or len(res.get('robots', []))
+        rec['cost'] = trial_cost(res)
         rec['lost_robots'] = res.get('lost_robots', [])
         rec['path'] = str(res_path.parent)
         out.append(rec)
