@@ -192,6 +192,7 @@ def test_unplugging_the_gateway_loses_only_what_was_sent_meanwhile(bag):
     # one silence of the unplug (plus the bridge's reconnection, reconnect_s 0.5 s), no other
     assert UNPLUG_FOR_S - 0.3 < gap < UNPLUG_FOR_S + 2.0 and second[0] < 0.5
     replay = _accel_replay(msgs['/radio/raw_frames'])
+    missed_in_gap = 0
     for i in range(1, N + 1):
         seqs = [q for _, q in replay[i]]
         steps = [b - a for a, b in zip(seqs, seqs[1:])]
@@ -209,12 +210,14 @@ def test_unplugging_the_gateway_loses_only_what_was_sent_meanwhile(bag):
         # (a few on a loaded machine): at most 5 % of what was sent, plus 5
         assert before[-1].accel_chunks_lost <= 0.05 * RATE * UNPLUG_AFTER_S + 5
         assert after[-1].accel_chunks_lost - before[-1].accel_chunks_lost >= lost - 2
-        # and its sample windows inside the silence found no samples
-        assert after[-1].samples_missed > before[-1].samples_missed
+        # and a sample window that fell inside the silence found no samples (whether one did
+        # depends on where the robot's walk was: counted over the swarm below)
+        missed_in_gap += after[-1].samples_missed - before[-1].samples_missed
         # the published chunks are those of the record (best effort: the recorder may have
         # missed a few, never invented one)
         pub = [m.seq for m in msgs[f'/robot_{i}/accel']]
         assert set(pub) <= set(seqs) and len(pub) >= 0.95 * len(seqs)
+    assert missed_in_gap > 0
     # /clock ran on through the silence; the link report shows it and the reconnection
     clock = [_s(m.clock) for m in msgs['/clock']]
     assert any(t_a + 0.5 < c < t_b - 0.5 for c in clock)
