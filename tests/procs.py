@@ -59,3 +59,16 @@ def wait_until(pred, timeout: float, interval: float = 0.05) -> bool:
             return True
         time.sleep(interval)
     return bool(pred())
+
+
+def read_bag(path: Path):
+    """A bag read with rosbags alone: (types by topic, messages by topic, offered QoS by topic)."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        msgs: dict = {}
+        for conn, _, raw in reader.messages():
+            msgs.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    return types, msgs, qos

@@ -5,15 +5,12 @@ back with rosbags alone."""
 
 import json
 import os
-from pathlib import Path
 import signal
 import subprocess
-import sys
 import time
 
-from procs import ROOT, wait_until
+from procs import read_bag, ROOT, wait_until
 import pytest
-from rosbags.highlevel import AnyReader
 
 from swarm_sim.core import protocol as P
 
@@ -30,36 +27,12 @@ def _s(stamp) -> float:
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
-def read_bag(path: Path):
-    with AnyReader([path]) as reader:
-        types = {c.topic: c.msgtype for c in reader.connections}
-        msgs = {}
-        for conn, _, raw in reader.messages():
-            msgs.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
-        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
-    return types, msgs, qos
 
-
-WARM_UP = """
-import numpy as np
-from swarm_robot.core.params import preset
-from swarm_robot.core.robot import Robot
-from swarm_robot.core.rng import Streams
-g = [np.random.default_rng(i) for i in range(3)]
-r = Robot(1, preset('paper'), Streams([g[0]]), Streams([g[1]]), g[2])
-for k in range(1, 200):
-    r.on_accel(0.05 * k - 0.05, 350.0, np.zeros(18), np.zeros(18), np.full(18, 9.8))
-    r.step(0.05 * k, 0.05)
-    r.on_opinion(2, k, k % 2, 0.05 * k)
-"""
 
 
 @pytest.fixture(scope='module')
 def trial(tmp_path_factory):
     """Run the trial; unplug the virtual gateway (SIGUSR1 to virtual_swarm) for 2.5 s."""
-    # the robot's compiled kernels are cached on disk; after an edit of the core, five robot
-    # processes compiling them at once stall for seconds in real time: compile them here once
-    subprocess.run([sys.executable, '-c', WARM_UP], check=True, timeout=300)
     out = tmp_path_factory.mktemp('bridge') / 'run'
     env = dict(os.environ)
     env.pop('ROS_DOMAIN_ID', None)

@@ -7,9 +7,8 @@ import signal
 import subprocess
 import time
 
-from procs import ROOT, wait_until
+from procs import read_bag, ROOT, wait_until
 import pytest
-from rosbags.highlevel import AnyReader
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 SCRIPT = ROOT / 'scripts' / 'run_trial.sh'
@@ -23,14 +22,6 @@ def run_trial(out: Path, *args, timeout=240):
                           capture_output=True, text=True, timeout=timeout)
 
 
-def read_bag(path: Path):
-    with AnyReader([path]) as reader:
-        types = {c.topic: c.msgtype for c in reader.connections}
-        msgs = {}
-        for conn, t, raw in reader.messages():
-            msgs.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
-        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
-    return types, msgs, qos
 
 
 @pytest.fixture(scope='module')

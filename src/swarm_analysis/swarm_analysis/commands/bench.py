@@ -18,26 +18,14 @@ import argparse
 import dataclasses
 import json
 import os
-import platform
 
 import numpy as np
+
+from swarm_analysis.core.machine import describe as describe_machine
 
 PSO_BUDGET_TRIALS = 30 * 50 * 16   # particles x iterations x re-evaluations (PAPER.md)
 
 
-def machine() -> str:
-    """CPU model and count, for the record."""
-    model = platform.processor() or platform.machine()
-    try:
-        with open('/proc/cpuinfo') as fh:
-            for line in fh:
-                if line.startswith('model name'):
-                    model = line.split(':', 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return f'{model} ({os.cpu_count()} CPUs), Python {platform.python_version()}, ' \
-           f'numpy {np.__version__}'
 
 
 def measure(trials: int, dt: float, t_end: float = 1200.0, seed: int = 1, fill: float = 0.48,
@@ -73,7 +61,7 @@ def measure(trials: int, dt: float, t_end: float = 1200.0, seed: int = 1, fill: 
         'all_decided': float(np.mean([r['all_decided'] for r in res.records])),
         'profile_s': {k: round(v, 3) for k, v in res.profile.items()},
         'pso_budget_estimate_s': wall * PSO_BUDGET_TRIALS / trials / 2.0,
-        'machine': machine(),
+        'machine': describe_machine(),
     }
     return out
 

@@ -34,7 +34,6 @@ from dataclasses import asdict, dataclass, replace
 import json
 import math
 from pathlib import Path
-import platform
 import time
 from typing import Callable, Sequence
 
@@ -44,6 +43,7 @@ from swarm_analysis.core import experiments as ex
 from swarm_analysis.core import pso as opt
 from swarm_analysis.core import stats
 from swarm_analysis.core.figures import make_figures
+from swarm_analysis.core.machine import describe as describe_machine
 from swarm_robot.core.metrics import particle_cost
 from swarm_robot.core.params import config_to_dict, preset
 
@@ -265,7 +265,7 @@ def run_pipeline(out_dir: str | Path, presets: Sequence[str] = ('paper', 'rugbot
     doc = {'kind': 'timing', 'command': command, 'presets': list(presets),
            'budget': asdict(budget), 'seed': seed, 'params_from': params_from,
            'cmaes': cmaes, 'executor': getattr(executor, 'name', 'inline'),
-           'workers': getattr(executor, 'workers', 1), 'machine': machine(),
+           'workers': getattr(executor, 'workers', 1), 'machine': describe_machine(),
            'stages': timing, 'figures': len(figs), 'code_version': ex.code_version()}
     doc['wall_s'] = time.perf_counter() - wall0
     (out / 'timing.json').write_text(ex.json_text(doc) + '\n')
@@ -273,20 +273,6 @@ def run_pipeline(out_dir: str | Path, presets: Sequence[str] = ('paper', 'rugbot
     return doc
 
 
-def machine() -> str:
-    """CPU model and count, Python and numpy versions (for the report)."""
-    import os
-    model = platform.processor() or platform.machine()
-    try:
-        with open('/proc/cpuinfo') as fh:
-            for line in fh:
-                if line.startswith('model name'):
-                    model = line.split(':', 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return (f'{model} ({os.cpu_count()} CPUs), Python {platform.python_version()}, '
-            f'numpy {np.__version__}')
 
 
 # the report ----------------------------------------------------------------------------------

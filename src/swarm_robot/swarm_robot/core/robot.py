@@ -285,7 +285,12 @@ def warm_up() -> None:
     r = Robot(1, cfg, Streams.from_seed(0, 1), Streams.from_seed(1, 1),
               np.random.default_rng(2))
     r.on_tof(0, 0.01, 1.0)
-    r.on_accel(0.0, 350.0, np.zeros(350), np.zeros(350), np.full(350, 9.81), seq=1)
-    r.on_opinion(2, 1, 1, 0.0)
-    for k in range(1, 61):
+    for k in range(1, 81):  # 4 s: runs, a collision turn, an own sample, messages
+        n = 18 if k % 2 else 17  # 350 Hz in 50 ms steps
+        r.on_accel(r._accel_end if k > 1 else 0.0, 350.0, np.zeros(n), np.zeros(n),
+                   np.full(n, 9.81), seq=k)
+        r.on_opinion(2, k, k % 2, k * 0.05)
         r.step(k * 0.05, 0.05)
+        r.on_tof(0, 0.5, 1.0)  # the wall is gone after the first step
+    if r.state.n_own[0] == 0:  # pragma: no cover - guards the warm-up itself
+        raise RuntimeError('warm_up took no sample: it no longer reaches every kernel')
