@@ -60,30 +60,38 @@ def run(robots: int, t_end: float, rtf: float, lockstep: bool, record: bool) -> 
     first: dict[str, float] = {}
     last: dict[str, float] = {}
     mem: dict[str, float] = {}
-    t_first = None
+    t_first = t_last = None
+    log = out / 'logs' / 'sim_node.log'
     while p.poll() is None:
+        # CPU is counted from the first step (the sim logs 'clock started'): start-up and
+        # kernel loading are not part of a trial's steady state
+        started = t_first is not None or (log.is_file() and 'clock started' in log.read_text())
         pf = out / 'pids.txt'
         if pf.is_file():
             for line in pf.read_text().splitlines():
                 name, pid = line.split()
                 pids[name] = int(pid)
+        # ... and ends with the trial (result.json), not with the shutdown of the nodes
+        started = started and not (out / 'result.json').is_file()
         for name, pid in pids.items():
             c = cpu_s(pid)
-            if c is None:
+            if c is None or not started:
                 continue
             first.setdefault(name, c)
             last[name] = c
             m = pss_mb(pid)
             if m is not None:
                 mem[name] = max(mem.get(name, 0.0), m)
-        if t_first is None and 'sim_node' in first:
-            t_first = time.monotonic()
-        time.sleep(0.25)
+        if started:
+            t_last = time.monotonic()
+            if t_first is None:
+                t_first = t_last
+        time.sleep(0.1)
     stderr = p.stderr.read()
     if not (out / 'result.json').is_file():
         raise RuntimeError(f'trial failed: {stderr[-2000:]}')
     res = json.loads((out / 'result.json').read_text())
-    wall = max(1e-9, time.monotonic() - (t_first or time.monotonic()))
+    wall = max(1e-9, (t_last or 0.0) - (t_first or 0.0))
     nodes = {}
     for name in pids:
         if name in last:
@@ -91,7 +99,10 @@ def run(robots: int, t_end: float, rtf: float, lockstep: bool, record: bool) -> 
                 last[name] - first[name]) / wall, 'pss_mb': mem.get(name)}
     return {'robots': robots, 'lockstep': lockstep, 'record': record, 'rtf': res['rtf'],
             'end_reason': res['end_reason'],
-            'sim_s': res['end_time'], 'nodes': nodes}
+            'sim_s': res['end_time'], 'nodes': nodes,
+            'accel_chunks_lost': sum(r.get('accel_chunks_lost', 0) for r in res['robots']),
+            'samples_missed': sum(r.get('samples_missed', 0) for r in res['robots']),
+            'own_observations': sum(r.get('own_observations', 0) for r in res['robots'])}
 
 
 def group(name: str) -> str:
@@ -117,6 +128,7 @@ def main(argv=None) -> int:
     print(f'# {a.t_end:g} s of sim time, target rtf {a.rtf:g}, '
           f'{"lock-step" if a.lockstep else "free-running"}, '
           f'{"no bag" if a.no_record else "recording every topic"}')
+    print('# CPU: from the first step to the end of the trial; PSS: the largest seen')
     print('| robots | achieved rtf | node | CPU % (of one core) | PSS MB |')
     print('|---:|---:|---|---:|---:|')
     for r in rows:
@@ -130,6 +142,14 @@ def main(argv=None) -> int:
             rtf = 'n/a (clock never ran)' if r['rtf'] is None else f'{r["rtf"]:.1f}'
             lead = f'| {r["robots"]} | {rtf} ' if k == 0 else '| | '
             print(f'{lead}| {g} | {cpu:.0f} | {pss} |')
+    print()
+    print('| robots | CPU % all nodes | own samples | sample windows missed | '
+          'accel chunks lost |')
+    print('|---:|---:|---:|---:|---:|')
+    for r in rows:
+        total = sum(v['cpu_pct'] for v in r['nodes'].values())
+        print(f'| {r["robots"]} | {total:.0f} | {r["own_observations"]} | '
+              f'{r["samples_missed"]} | {r["accel_chunks_lost"]} |')
     return 0
 
 

@@ -54,6 +54,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from swarm_analysis.core import bagio
+from swarm_robot.node_utils import spin
 
 # history kept by a recording subscription: a Python callback can fall behind a burst
 RECORD_DEPTH = 1000
@@ -279,7 +280,7 @@ def main(args=None, *, parameter_overrides: list[Parameter] | None = None,
     status = 0
     try:
         node = Recorder(node_name, parameter_overrides=parameter_overrides or [])
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException, FileExistsError, bagio.BagError) as exc:

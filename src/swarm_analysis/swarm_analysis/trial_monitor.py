@@ -37,14 +37,13 @@ import time
 
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from swarm_msgs.msg import Arena, RobotState, TrialResult
 from swarm_robot import qos
 from swarm_robot.core.metrics import trial_metrics
-from swarm_robot.node_utils import run_node
+from swarm_robot.node_utils import run_node, spin
 
 EXIT_OK, EXIT_LOST, EXIT_STALLED = 0, 1, 3
 
@@ -297,14 +296,12 @@ class TrialMonitor(Node):
 
 
 def _until_result(node: TrialMonitor) -> int:
-    while rclpy.ok() and node.result is None:
-        rclpy.spin_once(node, timeout_sec=0.1)
+    spin(node, until=lambda: node.result is not None)
     if node.result is None:
         return EXIT_OK
     # let the latched result reach late subscribers (the recorder) before leaving
     end = time.monotonic() + 0.5
-    while rclpy.ok() and time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+    spin(node, until=lambda: time.monotonic() >= end, poll_s=0.05)
     return node.exit_code
 
 

@@ -7,6 +7,7 @@ import os
 import signal
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.executors import SingleThreadedExecutor
 
 from swarm_robot.core.params import ParamSpec
 
@@ -59,21 +60,37 @@ def die_with_parent() -> None:
 
 
 
-def spin(node) -> None:
-    """Spin ``node`` on rclpy's SingleThreadedExecutor (or, with SWARM_EXECUTOR=events, on the
-    EventsExecutor).
-
-    The EventsExecutor of the rclpy 7.1.6 wheels installed here never fires a timer from
-    ``spin()`` and busy-spins a core (seen for wall, steady and sim-time timers; shared/
-    ENVIRONMENT.md had seen it work elsewhere), so it is not the default.
-    """
-    from rclpy.executors import SingleThreadedExecutor
+def make_executor(node):
+    """The executor every node of the project spins on: rclpy's EventsExecutor (set
+    SWARM_EXECUTOR=single for the SingleThreadedExecutor)."""
     from rclpy.experimental import EventsExecutor
-    single = os.environ.get('SWARM_EXECUTOR', 'single') != 'events'
-    ex = (SingleThreadedExecutor if single else EventsExecutor)(context=node.context)
+    kind = os.environ.get('SWARM_EXECUTOR', 'events')
+    if kind not in ('events', 'single'):
+        raise ValueError(f"SWARM_EXECUTOR={kind!r} is not allowed: use 'events' or 'single'")
+    ex = (EventsExecutor if kind == 'events' else SingleThreadedExecutor)(context=node.context)
     ex.add_node(node)
+    return ex
+
+
+def spin(node, until=None, poll_s: float = 0.1) -> None:
+    """Spin ``node`` until its context shuts down (SIGINT/SIGTERM) or ``until()`` is true.
+
+    On the EventsExecutor a callback costs a fraction of the CPU time the
+    SingleThreadedExecutor needs (docs/live-trial.md has the measurements). It is driven by
+    ``spin_until_future_complete`` on a future nobody completes, ``poll_s`` at a time: in the
+    rclpy 7.1.6 wheels installed here its ``spin()`` never fires a timer, busy-spins a core and
+    does not return on shutdown, and ``spin_once`` costs about half as much again per callback
+    (it returns to Python after each one). ``until`` is checked every ``poll_s``.
+    """
+    from rclpy.task import Future
+    ex = make_executor(node)
+    events = not isinstance(ex, SingleThreadedExecutor)
     try:
-        ex.spin()
+        while node.context.ok() and (until is None or not until()):
+            if events:
+                ex.spin_until_future_complete(Future(), timeout_sec=poll_s)
+            else:
+                ex.spin_once(timeout_sec=poll_s)
     except Exception:
         # a SIGINT/SIGTERM shuts the context down under the executor; that is a normal stop
         if node.context.ok():

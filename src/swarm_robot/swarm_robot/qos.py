@@ -11,6 +11,13 @@ from rclpy.qos import (
 # Sensor streams (accelerometer chunks, ToF ranges): keep up, drop what is late.
 SENSOR = qos_profile_sensor_data
 
+# The accelerometer stream: best-effort like SENSOR, but every chunk is part of a sample window,
+# so a reader that falls behind for a moment (a busy machine, a publisher sending from its own
+# thread) should find the chunks still queued: 100 chunks are 10 s of samples at 0.1 s a chunk.
+ACCEL = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=100,
+    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+
 # The swarm broadcast: lossy on purpose, like the nRF24 radio it stands for.
 BROADCAST = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=50,
@@ -25,3 +32,14 @@ STATE = QoSProfile(
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# /clock: the latest time is all that matters (rclcpp's ClockQoS: best-effort, depth 1); a
+# reliable /clock costs every step an acknowledgement from each of its many subscribers.
+CLOCK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+
+# Wheel commands: the latest one is held until the next (best-effort, depth 1, as /clock). A
+# reliable command costs its publisher an acknowledgement round per step and reader; subscribe
+# with this profile (a reliable subscription would match no best-effort publisher).
+COMMAND = CLOCK

@@ -43,9 +43,10 @@ import sys
 from geometry_msgs.msg import Twist
 import numpy as np
 from rcl_interfaces.msg import ParameterType
+from rclpy.clock import ClockChange, JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Range
 
 from swarm_msgs.msg import AccelChunk, Opinion, RobotState
@@ -113,21 +114,26 @@ class RobotNode(Node):
         self.period = float(g('control_period_s'))
         self.state_period = float(g('state_period_s'))
 
-        self.cmd_pub = self.create_publisher(Twist, 'cmd_vel', qos.STATE)
+        self.cmd_pub = self.create_publisher(Twist, 'cmd_vel', qos.COMMAND)
         self.state_pub = self.create_publisher(RobotState, 'state', qos.STATE)
         self.opinion_pub = self.create_publisher(Opinion, '/swarm/broadcast', qos.BROADCAST)
-        self.create_subscription(AccelChunk, 'accel', self._on_accel, qos.SENSOR)
+        self.create_subscription(AccelChunk, 'accel', self._on_accel, qos.ACCEL)
         for i, topic in enumerate(TOF_TOPICS):
             self.create_subscription(Range, topic, lambda m, i=i: self._on_tof(i, m), qos.SENSOR)
         self.create_subscription(Opinion, '/swarm/broadcast', self._on_opinion, qos.BROADCAST)
         self._last_tick = None
         self._last_state = -math.inf
         if self.get_parameter('use_sim_time').value:
-            # on sim time the control period is counted on /clock itself: every clock message
-            # is looked at, so a step of the sim is never skipped (rclpy's sim-time timers were
-            # seen to miss a period now and then, which stalls a lock-step sim)
+            # on sim time the control period is counted on the clock's own updates (a jump
+            # callback of the node's clock, run by the /clock subscription rclpy's TimeSource
+            # already has): every clock message is looked at, so a step of a lock-step sim is
+            # never skipped (rclpy's sim-time timers were seen to miss a period now and then),
+            # and the robot does not take each /clock twice
             self._next_tick = None
-            self.create_subscription(ClockMsg, '/clock', self._on_clock, 10)
+            self._jump = self.get_clock().create_jump_callback(
+                JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None,
+                              on_clock_change=False),
+                post_callback=self._on_time_jump)
         else:
             self.timer = self.create_timer(self.period, self._tick)
         self.get_logger().info(
@@ -166,8 +172,13 @@ class RobotNode(Node):
                 f'rejected a malformed opinion (sender {msg.sender_id}, seq {msg.seq}, '
                 f'value {msg.value})', throttle_duration_sec=5.0)
 
-    def _on_clock(self, msg: ClockMsg):
-        now = msg.clock.sec + msg.clock.nanosec * 1e-9
+    def _on_time_jump(self, jump):
+        if jump.clock_change != ClockChange.ROS_TIME_NO_CHANGE:
+            return
+        self._on_clock(self.now_s())
+
+    def _on_clock(self, now: float):
+        """A new sim time ``now``: tick when a control period is due."""
         if self._next_tick is None:  # the first clock seen: t = 0 starts the count, later
             self._next_tick = now + self.period if now <= 0.0 else now  # times tick at once
             if now <= 0.0:

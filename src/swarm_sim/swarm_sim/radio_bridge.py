@@ -86,7 +86,7 @@ from rcl_interfaces.msg import ParameterType, SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -97,7 +97,7 @@ import serial
 
 from swarm_msgs.msg import AccelChunk, Arena, RadioFrame
 from swarm_robot import qos
-from swarm_robot.node_utils import die_with_parent, plain
+from swarm_robot.node_utils import die_with_parent, plain, spin
 from swarm_sim.core import protocol as P
 from swarm_sim.core.arena import ArenaParams, load_world
 
@@ -225,11 +225,11 @@ class RadioBridge(Node):
         self.accel_pub, self.tof_pub = {}, {}
         for i in self.ids:
             ns = f'/robot_{i}'
-            self.accel_pub[i] = self.create_publisher(AccelChunk, f'{ns}/accel', qos.SENSOR)
+            self.accel_pub[i] = self.create_publisher(AccelChunk, f'{ns}/accel', qos.ACCEL)
             self.tof_pub[i] = [self.create_publisher(Range, f'{ns}/tof/{n}', qos.SENSOR)
                                for n in TOF_NAMES]
             self.create_subscription(Twist, f'{ns}/cmd_vel',
-                                     lambda m, i=i: self._on_cmd(i, m), qos.STATE)
+                                     lambda m, i=i: self._on_cmd(i, m), qos.COMMAND)
         self.link_pub = self.create_publisher(DiagnosticArray, '/radio/link', qos.STATE)
         self._raw_lock = threading.Lock()
         self.raw_pub = (self.create_publisher(RadioFrame, '/radio/raw_frames', RAW_FRAMES)
@@ -238,7 +238,7 @@ class RadioBridge(Node):
             self.arena_pub = self.create_publisher(Arena, '/arena', qos.LATCHED)
             self.arena_pub.publish(self.arena)
         if self.clock_cfg.publish_clock:
-            self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
+            self.clock_pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
             self.create_timer(1.0 / self.clock_cfg.clock_hz, self._publish_clock,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -588,9 +588,8 @@ class RadioBridge(Node):
 def main(args=None):
     """Entry point: ``ros2 run swarm_sim radio_bridge --ros-args -p port:=/dev/ttyACM0``.
 
-    Spins a SingleThreadedExecutor (the node's work is in its own threads; its executor only
-    runs a few timers and the cmd_vel subscriptions). rclpy's EventsExecutor is not used: in
-    this environment it never fires timers and spins at 100 % CPU (see docs/radio-protocol.md).
+    Spins like every node of the project (swarm_robot.node_utils.spin); the node's work is in
+    its own threads, its executor only runs a few timers and the cmd_vel subscriptions.
     """
     die_with_parent()
     rclpy.init(args=args)
@@ -598,15 +597,7 @@ def main(args=None):
     code = 0
     try:
         node = RadioBridge()
-        ex = SingleThreadedExecutor(context=node.context)
-        ex.add_node(node)
-        try:
-            ex.spin()
-        except Exception:
-            if node.context.ok():     # a SIGINT/SIGTERM shuts the context down: normal stop
-                raise
-        finally:
-            ex.shutdown()
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as exc:

@@ -68,6 +68,7 @@ from __future__ import annotations
 
 import array
 import math
+import os
 import sys
 import time
 
@@ -164,18 +165,18 @@ class SimNode(Node):
         self.steps = 0
         self.chunk_seq = 0
 
-        self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10)
+        self.clock_pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
         self.arena_pub = self.create_publisher(Arena, '/arena', qos.LATCHED)
         self.poses_pub = self.create_publisher(PoseArray, '/sim/poses', 10)
         self.accel_pub, self.tof_pub, self.pose_pub = [], [], []
         for i in range(1, self.n + 1):
             ns = f'/robot_{i}'
-            self.accel_pub.append(self.create_publisher(AccelChunk, f'{ns}/accel', qos.SENSOR))
+            self.accel_pub.append(self.create_publisher(AccelChunk, f'{ns}/accel', qos.ACCEL))
             self.tof_pub.append([self.create_publisher(Range, f'{ns}/tof/{name}', qos.SENSOR)
                                  for name in TOF_NAMES])
             self.pose_pub.append(self.create_publisher(PoseStamped, f'{ns}/pose_gt', 10))
             self.create_subscription(Twist, f'{ns}/cmd_vel',
-                                     lambda m, k=i - 1: self._on_cmd(k, m), qos.STATE)
+                                     lambda m, k=i - 1: self._on_cmd(k, m), qos.COMMAND)
         self._publish_arena()
         self._ranges = self._make_ranges()
         self._wall_start = None
@@ -414,6 +415,10 @@ def _report(node: SimNode):
 
 
 def main(args=None):
+    # Fast DDS sends from its own thread: the step loop does not wait for each delivery, and
+    # the sending runs on another core (docs/live-trial.md). Set before rclpy.init; an explicit
+    # RMW_FASTRTPS_PUBLICATION_MODE in the environment wins.
+    os.environ.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'ASYNCHRONOUS')
     return run_node('sim_node', SimNode, args, on_exit=_report)
 
 

@@ -100,7 +100,8 @@ class Probe:
         self.node = rclpy.create_node('probe', context=ctx)
         self.lock = threading.Lock()
         self.clock, self.accel, self.arena = [], [], []
-        self.node.create_subscription(Clock, '/clock', lambda m: self._add(self.clock, m), 10)
+        self.node.create_subscription(Clock, '/clock', lambda m: self._add(self.clock, m),
+                                      qos.CLOCK)
         self.node.create_subscription(AccelChunk, '/robot_1/accel',
                                       lambda m: self._add(self.accel, m),
                                       qos_profile_sensor_data)
