@@ -189,6 +189,7 @@ def test_lockstep_trial_waits_for_every_robot(tmp_path):
     steps, late = map(int, re.search(r'after (\d+) steps.*late lock-step steps (\d+)',
                                      log).groups())
     assert steps >= 15 / 0.05 * 0.9 or result['end_reason'] == 'all_decided'
-    # a step goes ahead without a robot only after lockstep_timeout_s (2 s) of waiting; that
-    # happens a few times a trial here (known issue, see docs/live-trial.md): at most 5 %
-    assert late <= 0.05 * steps, f'{late} of {steps} lock-step steps went ahead without a robot'
+    # a step goes ahead without a robot only after lockstep_timeout_s (2 s) of waiting: never,
+    # since every robot answers every clock (the clock once jumped back a second at some whole
+    # seconds, and the robots rightly did not answer it)
+    assert late == 0, f'{late} of {steps} lock-step steps went ahead without a robot'

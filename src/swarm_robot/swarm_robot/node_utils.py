@@ -60,6 +60,17 @@ def die_with_parent() -> None:
 
 
 
+def to_time(t: float):
+    """The builtin_interfaces/Time of ``t`` seconds, rounded to the nanosecond (clamped at 0).
+
+    Rounded as a whole: t = 3.9999999999999996 (80 steps of 0.05 s added up) is 4 s, not
+    3 s + a nanosecond field that wrapped to 0 (a clock that jumped back a second).
+    """
+    from builtin_interfaces.msg import Time
+    sec, nanosec = divmod(max(0, int(round(t * 1e9))), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
 def make_executor(node):
     """The executor every node of the project spins on: rclpy's EventsExecutor (set
     SWARM_EXECUTOR=single for the SingleThreadedExecutor)."""

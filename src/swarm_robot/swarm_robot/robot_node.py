@@ -12,12 +12,13 @@ Run one per robot, in the robot's namespace:
         --params-file params.yaml
 
 Subscriptions (relative to the namespace, e.g. /robot_1/...):
-    accel (swarm_msgs/AccelChunk, sensor QoS): raw IMU samples, m/s^2.
+    accel (swarm_msgs/AccelChunk, best-effort, depth 100): raw IMU samples, m/s^2.
     tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS): ToF at 0, +25, -25 deg, m.
     /swarm/broadcast (swarm_msgs/Opinion, best-effort): every robot's opinions.
-    /clock (rosgraph_msgs/Clock): sim time (use_sim_time defaults to true).
+    /clock (rosgraph_msgs/Clock): sim time (use_sim_time defaults to true), through rclpy's
+        TimeSource; the control period is counted on its updates.
 Publications:
-    cmd_vel (geometry_msgs/Twist, reliable): linear.x m/s, angular.z rad/s.
+    cmd_vel (geometry_msgs/Twist, best-effort, depth 1): linear.x m/s, angular.z rad/s.
     state (swarm_msgs/RobotState, reliable): after every change, and every state_period_s.
     /swarm/broadcast (swarm_msgs/Opinion, best-effort): one opinion after each observation.
 Parameters (read-only; ranges are enforced):

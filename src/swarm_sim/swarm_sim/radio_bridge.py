@@ -19,7 +19,7 @@ virtual robots only (virtual_swarm at the same ``rtf``). Stamps are the receiver
 the samples, from the robot's IMU tick counter through a minimum-delay clock filter.
 
 Publications (robot i in 1..n_robots):
-    /robot_<i>/accel (swarm_msgs/AccelChunk, sensor QoS): one chunk per radio packet (13
+    /robot_<i>/accel (swarm_msgs/AccelChunk, best-effort, depth 100): one chunk per radio packet (13
         samples in 'mag' mode, 4 in 'xyz'); stamp = time of the first sample; seq = the
         robot's accel packet counter (gaps = lost packets); frame 'robot_<i>/imu'. In 'mag'
         mode the robot sends |a| only: ax = ay = 0 and az = |a| (robot_node uses |a|).
@@ -35,11 +35,12 @@ Publications (robot i in 1..n_robots):
         gateway': connected, port, connects, frames_ok, frames_bad and per reason, tx_dropped).
     /radio/raw_frames (swarm_msgs/RadioFrame, reliable, depth 2000) if record_raw: every chunk
         read (direction RX, valid = it decoded) or written (TX), COBS form without delimiters.
-    /clock (rosgraph_msgs/Clock) if publish_clock: trial time, every 1 / clock_hz s.
+    /clock (rosgraph_msgs/Clock, best-effort, depth 1) if publish_clock: trial time, every
+        1 / clock_hz s.
     /arena (swarm_msgs/Arena, transient-local) if world_file: the physical arena's tile map
         (a world.txt file), f* and seed 0 (read from a file); latched.
 Subscriptions:
-    /robot_<i>/cmd_vel (geometry_msgs/Twist, reliable): linear.x m/s, angular.z rad/s.
+    /robot_<i>/cmd_vel (geometry_msgs/Twist, best-effort, depth 1): linear.x m/s, angular.z rad/s.
 Parameters (read-only unless noted; ranges enforced):
     port (string, default '/dev/ttyACM0'): the gateway's serial device (a stable by-id path).
     baudrate (int, 1200..12000000, default 1000000): ignored by USB CDC gateways.
@@ -97,7 +98,7 @@ import serial
 
 from swarm_msgs.msg import AccelChunk, Arena, RadioFrame
 from swarm_robot import qos
-from swarm_robot.node_utils import die_with_parent, plain, spin
+from swarm_robot.node_utils import die_with_parent, plain, spin, to_time
 from swarm_sim.core import protocol as P
 from swarm_sim.core.arena import ArenaParams, load_world
 
@@ -171,11 +172,6 @@ class ClockParams:
         if self.time_scale != 1.0 and not self.publish_clock:
             raise ValueError(f'time_scale={self.time_scale} is not allowed without '
                              'publish_clock: wall-clock stamps run at the rate of the wall')
-
-
-def to_time(t: float):
-    """A builtin_interfaces/Time of ``t`` seconds (clamped at 0)."""
-    return Time(nanoseconds=max(0, int(round(t * 1e9)))).to_msg()
 
 
 def _kv(key: str, value) -> KeyValue:

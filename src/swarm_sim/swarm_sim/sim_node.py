@@ -8,10 +8,11 @@ the robots' control_period_s to this node's dt). Before the first step it waits 
 robot's cmd_vel publisher is seen (up to ``wait_for_robots_s``).
 
 Publications:
-    /clock (rosgraph_msgs/Clock): sim time, one message per step.
+    /clock (rosgraph_msgs/Clock, best-effort, depth 1 as rclcpp's ClockQoS): sim time, one
+        message per step.
     /arena (swarm_msgs/Arena, transient-local): the tile map, f*, seed; latched.
-    /robot_<i>/accel (swarm_msgs/AccelChunk, sensor QoS): raw IMU samples at 350 Hz, m/s^2,
-        in chunks of accel_chunk_s.
+    /robot_<i>/accel (swarm_msgs/AccelChunk, best-effort, depth 100): raw IMU samples at
+        350 Hz, m/s^2, in chunks of accel_chunk_s.
     /robot_<i>/tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS): ToF at 0, +25,
         -25 deg, m; max_range 1 m (a reading beyond it means nothing seen); every tof_period_s.
     /robot_<i>/pose_gt (geometry_msgs/PoseStamped) and /sim/poses (geometry_msgs/PoseArray,
@@ -30,8 +31,8 @@ Publications:
         camera_info_topic:=/camera/camera_info. With camera_period_s a multiple of
         pose_period_s, every frame stamp is also a pose_gt stamp.
 Subscriptions:
-    /robot_<i>/cmd_vel (geometry_msgs/Twist, reliable): linear.x m/s, angular.z rad/s; held
-        until the next one.
+    /robot_<i>/cmd_vel (geometry_msgs/Twist, best-effort, depth 1): linear.x m/s, angular.z
+        rad/s; held until the next one.
 Parameters (read-only):
     n_robots (int, 1..100, default 5); seed (int, default 0): trial 0 of this seed, as the batch
         engine's; fill (double, [0, 1], default 0.48); world_file (string, default ''): a
@@ -41,8 +42,9 @@ Parameters (read-only):
         lockstep (bool, default false); accel_chunk_s (double, default 0.1); tof_period_s
         (double, default 0.05); pose_period_s (double, default 0.1); wait_for_robots_s (double,
         default 20.0): wall s to wait, before the first step, until every robot's cmd_vel is
-        published, every /robot_<i>/state has 1 + extra_subscribers subscribers and
-        /swarm/broadcast n_robots + extra_subscribers; extra_subscribers (int, default 0):
+        published, every /robot_<i>/state has 1 + extra_subscribers subscribers,
+        /swarm/broadcast n_robots + extra_subscribers and /clock n_robots + 1 +
+        extra_subscribers (robots, monitor, the others); extra_subscribers (int, default 0):
         listeners besides the robots and the monitor (1 when a recorder runs);
         lockstep_timeout_s (double, default 2.0): wall s to wait for a robot in
         lock-step before stepping without it; t_stop (double, default 0 = never): stop stepping
@@ -72,7 +74,6 @@ import os
 import sys
 import time
 
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist
 import numpy as np
 from rcl_interfaces.msg import ParameterType
@@ -85,7 +86,7 @@ from sensor_msgs.msg import CameraInfo, Image, Range
 from swarm_msgs.msg import AccelChunk, Arena
 from swarm_robot import qos
 from swarm_robot.core import rng
-from swarm_robot.node_utils import plain, run_node
+from swarm_robot.node_utils import plain, run_node, to_time
 from swarm_sim.core.live import ACCEL_MODELS, LiveSim
 from swarm_sim.core.world import WorldConfig
 
@@ -93,11 +94,6 @@ TOF_NAMES = ('center', 'left', 'right')
 TOF_FOV_RAD = math.radians(27.0)
 # seed stream of the camera's sensor noise (swarm_robot.core.rng's layout)
 CAMERA_STREAM = rng.CAMERA
-
-
-def to_time(t: float) -> Time:
-    sec = math.floor(t)
-    return Time(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1000000000)
 
 
 class SimNode(Node):
@@ -285,12 +281,14 @@ class SimNode(Node):
 
     def _robots_ready(self) -> bool:
         """Every robot is up, and every listener that must not miss its first messages (the
-        monitor on each state, ``extra_subscribers`` more such as a recorder) has subscribed."""
+        monitor on each state, ``extra_subscribers`` more such as a recorder) has subscribed;
+        the robots, the monitor and the extra listeners to /clock too (all run on sim time)."""
         extra = self.extra_subscribers
         return (all(self.count_publishers(f'/robot_{i}/cmd_vel') > 0
                     and self.count_subscribers(f'/robot_{i}/state') >= 1 + extra
                     for i in range(1, self.n + 1))
-                and self.count_subscribers('/swarm/broadcast') >= self.n + extra)
+                and self.count_subscribers('/swarm/broadcast') >= self.n + extra
+                and self.count_subscribers('/clock') >= self.n + 1 + extra)
 
     def _tick(self):
         now = time.monotonic()
@@ -315,6 +313,11 @@ class SimNode(Node):
                 self._do_step()
             elif now - self._step_wall > self.lockstep_timeout_s:
                 self.late_steps += 1
+                late = [k + 1 for k in np.flatnonzero(~self.answered)]
+                self.get_logger().warning(
+                    f'lock-step: no command from robot(s) {late} for the step at '
+                    f't={self.sim.time:.2f} s after {self.lockstep_timeout_s} s: stepping on '
+                    f'with their last one ({self.late_steps} such steps)')
                 self._do_step()
             return
         due = int((now - self._wall_start) * self.rtf / self.dt) - self.steps

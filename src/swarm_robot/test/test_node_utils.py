@@ -1,0 +1,81 @@
+"""swarm_robot.node_utils: stamps, and the executor loop every node spins."""
+
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+from rclpy.clock import Clock, ClockType  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+
+from swarm_robot.node_utils import make_executor, spin, to_time  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+def test_to_time_rounds_as_a_whole():
+    # 80 steps of 0.05 s add up to 3.9999999999999996: 4 s, not 3 s with a wrapped nanosec
+    t = 0.0
+    for _ in range(80):
+        t += 0.05
+    assert t != 4.0
+    assert (to_time(t).sec, to_time(t).nanosec) == (4, 0)
+    assert (to_time(1.25).sec, to_time(1.25).nanosec) == (1, 250_000_000)
+    assert (to_time(-0.1).sec, to_time(-0.1).nanosec) == (0, 0)
+
+
+def test_to_time_never_goes_back_over_a_long_run():
+    t, last = 0.0, -1
+    for _ in range(200_000):  # 10 000 s of 50 ms steps
+        t += 0.05
+        s = to_time(t)
+        ns = s.sec * 1_000_000_000 + s.nanosec
+        assert 0 <= s.nanosec < 1_000_000_000
+        assert ns > last
+        last = ns
+
+
+@pytest.mark.parametrize('kind', ['events', 'single'])
+def test_spin_fires_timers_and_returns_when_asked(monkeypatch, kind):
+    monkeypatch.setenv('SWARM_EXECUTOR', kind)
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node('spin_probe', context=ctx)
+        ticks = []
+        node.create_timer(0.01, lambda: ticks.append(time.monotonic()),
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        t0 = time.monotonic()
+        spin(node, until=lambda: len(ticks) >= 20, poll_s=0.05)
+        # 20 ticks of 10 ms, and spin returns within a poll of the 20th
+        assert len(ticks) >= 20
+        assert time.monotonic() - t0 < 5.0
+        assert time.monotonic() - ticks[19] < 0.5
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_spin_returns_when_the_context_shuts_down():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('spin_probe', context=ctx)
+    node.create_timer(0.2, lambda: ctx.try_shutdown(),
+                      clock=Clock(clock_type=ClockType.STEADY_TIME))
+    t0 = time.monotonic()
+    spin(node, poll_s=0.05)
+    assert not ctx.ok()
+    assert time.monotonic() - t0 < 3.0
+
+
+def test_an_unknown_executor_is_named(monkeypatch):
+    monkeypatch.setenv('SWARM_EXECUTOR', 'multi')
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node('spin_probe', context=ctx)
+        with pytest.raises(ValueError, match="SWARM_EXECUTOR='multi' is not allowed"):
+            make_executor(node)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
