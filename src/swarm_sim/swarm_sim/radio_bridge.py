@@ -19,8 +19,8 @@ virtual robots only (virtual_swarm at the same ``rtf``). Stamps are the receiver
 the samples, from the robot's IMU tick counter through a minimum-delay clock filter.
 
 Publications (robot i in 1..n_robots):
-    /robot_<i>/accel (swarm_msgs/AccelChunk, best-effort, depth 100): one chunk per radio packet (13
-        samples in 'mag' mode, 4 in 'xyz'); stamp = time of the first sample; seq = the
+    /robot_<i>/accel (swarm_msgs/AccelChunk, best-effort, depth 100): one chunk per radio
+        packet (13 samples in 'mag' mode, 4 in 'xyz'); stamp = time of the first sample; seq = the
         robot's accel packet counter (gaps = lost packets); frame 'robot_<i>/imu'. In 'mag'
         mode the robot sends |a| only: ax = ay = 0 and az = |a| (robot_node uses |a|).
     /robot_<i>/tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS): ToF at 0, +25,
