@@ -6,7 +6,13 @@ fast as the graph lets it, and samples every node's CPU time (/proc/<pid>/stat) 
 (PSS, /proc/<pid>/smaps_rollup) while it runs. Prints a table, with the machine noted.
 
     python benchmarks/bench_live.py [--robots 5 25] [--t-end 120] [--rtf 1000] [--lockstep]
-        [--no-record] [--json]
+        [--record default|all|none] [--repeat K] [--json]
+
+--record default is run_trial.sh's own (every topic but the sim's accelerometer and ToF
+streams), all adds those (--record-sensors), none records no bag. With --repeat K every size
+runs K times; the table gives the median real-time factor with the range, and the nodes of the
+median run. The achieved factor varies from run to run on a shared 2-core VM (seen: 3.6-5.5 for
+25 robots within minutes), so repeat before comparing.
 """
 
 from __future__ import annotations
@@ -43,15 +49,17 @@ def pss_mb(pid: int) -> float | None:
     return None
 
 
-def run(robots: int, t_end: float, rtf: float, lockstep: bool, record: bool) -> dict:
+def run(robots: int, t_end: float, rtf: float, lockstep: bool, record: str) -> dict:
     out = Path(tempfile.mkdtemp(prefix='bench_live_')) / 'trial'
     cmd = ['bash', str(ROOT / 'scripts/run_trial.sh'), '--strategy', 'soft', '--fill', '0.48',
            '--seed', '1', '--robots', str(robots), '--t-end', str(t_end), '--rtf', str(rtf),
            '--out', str(out)]
     if lockstep:
         cmd.append('--lockstep')
-    if not record:
+    if record == 'none':
         cmd.append('--no-record')
+    elif record == 'all':
+        cmd.append('--record-sensors')
     env = dict(os.environ)
     env.pop('ROS_DOMAIN_ID', None)
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -115,10 +123,19 @@ def main(argv=None) -> int:
     ap.add_argument('--t-end', type=float, default=120.0)
     ap.add_argument('--rtf', type=float, default=1000.0)
     ap.add_argument('--lockstep', action='store_true')
-    ap.add_argument('--no-record', action='store_true')
+    ap.add_argument('--record', choices=['default', 'all', 'none'], default='default')
+    ap.add_argument('--repeat', type=int, default=1)
     ap.add_argument('--json', action='store_true')
     a = ap.parse_args(argv)
-    rows = [run(n, a.t_end, a.rtf, a.lockstep, not a.no_record) for n in a.robots]
+    if a.repeat < 1:
+        ap.error(f'--repeat {a.repeat} is not allowed: give at least 1')
+    rows = []
+    for n in a.robots:
+        runs = sorted((run(n, a.t_end, a.rtf, a.lockstep, a.record) for _ in range(a.repeat)),
+                      key=lambda r: r['rtf'] or 0.0)
+        median = dict(runs[len(runs) // 2])
+        median['rtf_all'] = [r['rtf'] for r in runs]
+        rows.append(median)
     if a.json:
         print(json.dumps(rows, indent=2))
         return 0
@@ -127,7 +144,9 @@ def main(argv=None) -> int:
           f'{platform.python_version()}')
     print(f'# {a.t_end:g} s of sim time, target rtf {a.rtf:g}, '
           f'{"lock-step" if a.lockstep else "free-running"}, '
-          f'{"no bag" if a.no_record else "recording every topic"}')
+          + {'none': 'no bag', 'all': 'recording every topic',
+             'default': "recording every topic but the sim's accel and ToF streams"}[a.record]
+          + (f', median of {a.repeat} runs (range in brackets)' if a.repeat > 1 else ''))
     print('# CPU: from the first step to the end of the trial; PSS: the largest seen')
     print('| robots | achieved rtf | node | CPU % (of one core) | PSS MB |')
     print('|---:|---:|---|---:|---:|')
@@ -140,6 +159,10 @@ def main(argv=None) -> int:
             mem = [v['pss_mb'] for v in vs if v['pss_mb'] is not None]
             pss = f'{sum(mem) / len(mem):.0f}' if mem else '-'
             rtf = 'n/a (clock never ran)' if r['rtf'] is None else f'{r["rtf"]:.1f}'
+            if len(r['rtf_all']) > 1:
+                got = [x for x in r['rtf_all'] if x is not None] or [0.0]
+                lo, hi = min(got), max(got)
+                rtf += f' [{lo:.1f}-{hi:.1f}]'
             lead = f'| {r["robots"]} | {rtf} ' if k == 0 else '| | '
             print(f'{lead}| {g} | {cpu:.0f} | {pss} |')
     print()

@@ -4,7 +4,8 @@
 #   scripts/run_trial.sh --strategy none|positive|soft [--eta E] --fill F --seed S --robots N
 #                        [--rtf R] [--t-end T] --out DIR [options]
 #
-# Starts the recorder (ros2 bag record -> DIR/bag), trial_monitor, N robot_node processes and the
+# Starts the recorder (ros2 bag record -> DIR/bag: every topic; with the sim backend the sim's
+# accelerometer and ToF streams only with --record-sensors), trial_monitor, N robot_node processes and the
 # sim_node (or, --backend bridge, radio_bridge and the virtual_swarm it talks to over a pty, or
 # real robots at --port; the arena is then DIR/world.txt), waits for the monitor's result, stops
 # every process (SIGINT, then SIGTERM, then SIGKILL, each by its process id), prints the result
@@ -20,7 +21,8 @@ usage() {
 usage: run_trial.sh --strategy none|positive|soft --fill F --seed S --robots N --out DIR
                     [--eta E] [--rtf R] [--t-end T] [--preset paper|rugbotsim]
                     [--params FILE.yaml] [--sensor ideal|accelerometer] [--loss P]
-                    [--lockstep] [--backend sim|bridge] [--no-record] [--domain ID]
+                    [--lockstep] [--backend sim|bridge] [--no-record] [--record-sensors]
+                    [--domain ID]
                     [--timeout S] [--camera] [--port DEV] [--world FILE] [--radio-loss P]
   --strategy   information sharing: none (u-), positive (u+), soft (u^s)
   --eta        soft-feedback eta (default 1000)
@@ -39,6 +41,9 @@ usage: run_trial.sh --strategy none|positive|soft --fill F --seed S --robots N -
   --backend    sim (default) or bridge: radio_bridge + virtual_swarm (virtual robots and their
                gateway on a pty, driven by the simulated arena), or real robots with --port
   --no-record  do not record a bag
+  --record-sensors  sim backend: also record /robot_<i>/accel and /robot_<i>/tof/* (the sim
+               makes them from the seed and the poses; they are ~80 % of the messages and cost
+               the trial speed, docs/live-trial.md). The bridge backend always records them.
   --domain     ROS_DOMAIN_ID (default: random in 1..101)
   --timeout    wall-clock limit of the whole trial, s (default 1800)
   --camera     the sim renders the overhead camera and camera_node tracks the robots in it
@@ -58,7 +63,7 @@ as_float() { case "$1" in *[.eE]*) echo "$1" ;; *) echo "$1.0" ;; esac; }  # ROS
 
 STRATEGY="" ETA=1000 FILL="" SEED="" ROBOTS="" RTF=20 T_END=1200 OUT="" PRESET=paper
 PARAMS="" SENSOR=ideal LOSS=0 LOCKSTEP=false BACKEND=sim RECORD=true DOMAIN="" TIMEOUT=1800
-CAMERA=false PORT="" WORLD="" RADIO_LOSS=0 RTF_SET=false
+CAMERA=false PORT="" WORLD="" RADIO_LOSS=0 RTF_SET=false RECORD_SENSORS=false
 while [ $# -gt 0 ]; do
   case "$1" in
     --strategy) STRATEGY="${2:-}"; shift 2 ;;
@@ -76,6 +81,7 @@ while [ $# -gt 0 ]; do
     --lockstep) LOCKSTEP=true; shift ;;
     --backend) BACKEND="${2:-}"; shift 2 ;;
     --no-record) RECORD=false; shift ;;
+    --record-sensors) RECORD_SENSORS=true; shift ;;
     --domain) DOMAIN="${2:-}"; shift 2 ;;
     --timeout) TIMEOUT="${2:-}"; shift 2 ;;
     --camera) CAMERA=true; shift ;;
@@ -195,11 +201,13 @@ stop_all() {
     [ -n "${PID[$name]:-}" ] && kill -INT "${PID[$name]}" 2>/dev/null
   done
   wait_gone 5 sim_node virtual_swarm radio_bridge
+  local others=()
   for name in "${ORDER[@]}"; do
     [ "$name" = recorder ] && continue
+    others+=("$name")
     pid=${PID[$name]}; kill -INT "$pid" 2>/dev/null
   done
-  wait_gone 10 "${ORDER[@]}"
+  wait_gone 10 "${others[@]}"  # not the recorder: it is still recording
   if [ -n "${PID[recorder]:-}" ]; then kill -INT "${PID[recorder]}" 2>/dev/null; wait_gone 15 recorder; fi
   for name in "${ORDER[@]}"; do kill -TERM "${PID[$name]}" 2>/dev/null; done
   wait_gone 3 "${ORDER[@]}"
@@ -222,7 +230,11 @@ trap 'echo "run_trial: interrupted" >&2; exit 130' INT TERM
 
 RA=(--ros-args --params-file "$PARAM_FILE")
 if [ "$RECORD" = true ]; then
-  start recorder ros2 bag record -a -o "$OUT/bag" --use-sim-time
+  EXCLUDE=()
+  if [ "$BACKEND" = sim ] && [ "$RECORD_SENSORS" = false ]; then
+    EXCLUDE=(--exclude-regex '^/robot_[0-9]+/(accel|tof/(center|left|right))$')
+  fi
+  start recorder ros2 bag record -a -o "$OUT/bag" --use-sim-time "${EXCLUDE[@]}"
 fi
 start trial_monitor ros2 run swarm_analysis trial_monitor "${RA[@]}" \
   -p "robot_ids:=[$ROBOT_IDS]" -p "output:=$OUT/result.json" -p "trial_id:=$(basename "$OUT")" \

@@ -28,7 +28,7 @@ def run_trial(out: Path, *args, timeout=240):
 def trial(tmp_path_factory):
     out = tmp_path_factory.mktemp('trial') / 'run'
     r = run_trial(out, '--strategy', 'soft', '--fill', '0.48', '--seed', '11', '--robots', '3',
-                  '--t-end', '120', '--rtf', '10', '--params', str(FAST))
+                  '--t-end', '120', '--rtf', '10', '--params', str(FAST), '--record-sensors')
     return out, r
 
 
@@ -149,6 +149,10 @@ def test_killing_a_robot_ends_the_trial_with_a_clear_error(tmp_path):
     assert result['end_reason'] in ('robots_lost', 't_end')
     types, msgs, _ = read_bag(out / 'bag')  # still readable
     assert msgs['/robot_1/state'] and msgs['/trial/result']
+    # the default bag of a sim trial: everything but the sim's sensor streams
+    assert msgs['/robot_1/cmd_vel'] and msgs['/sim/poses'] and msgs['/swarm/broadcast']
+    assert msgs['/clock'] and msgs['/arena'] and msgs['/robot_1/pose_gt']
+    assert not [t for t in types if t.endswith('/accel') or '/tof/' in t]
 
 
 def test_the_bag_reads_as_sample_records_for_the_analyses(trial):

@@ -146,6 +146,7 @@ class Recorder(Node):
         self._requests: dict[str, bagio.QosRequest] = {}
         self._publisher_counts: dict[str, int] = {}
         self._skipped: set[str] = set()
+        self._polls = 0
         self._closed = False
         # wall-clock timers: with use_sim_time they must run before /clock exists
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -177,11 +178,17 @@ class Recorder(Node):
         """Subscribe to every selected topic that has appeared since the last poll."""
         if self._closed:
             return
+        # new publishers of recorded topics (a QoS this recording may not match) are looked
+        # for once a second: counting the publishers of every topic at each poll costs a busy
+        # graph (25 robots: ~130 topics) more than the messages do
+        self._polls += 1
+        check = self._polls % max(1, round(1.0 / self.options.discovery_period_s)) == 0
         for topic, types in self.get_topic_names_and_types():
             if topic in self._skipped or not self.options.wants(topic):
                 continue
             if topic in self._subs:
-                self._check_new_publishers(topic)
+                if check:
+                    self._check_new_publishers(topic)
                 continue
             offers, hashes = publisher_offers(self, topic)
             if not offers:

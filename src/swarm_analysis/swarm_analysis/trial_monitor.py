@@ -133,8 +133,17 @@ class TrialMonitor(Node):
             self.get_logger().warning(
                 f'/robot_{rid}/state carries robot_id={msg.robot_id}: ignored')
             return
+        before = self.states.get(rid)
         self.states[rid] = msg
         self.last_heard[rid] = time.monotonic()
+        if before is not None and (msg.accel_chunks_lost > before.accel_chunks_lost
+                                   or msg.samples_missed > before.samples_missed):
+            self.get_logger().warning(
+                f'robot {rid} is missing sensor data: {msg.accel_chunks_lost} accelerometer '
+                f'chunks lost and {msg.samples_missed} sample windows missed so far (a robot '
+                "that cannot keep up with the sim's rtf, or a lossy radio link); such a trial is "
+                "not like the batch engine's: with the sim, lower --rtf or use --lockstep",
+                throttle_duration_sec=10.0)
         if rid in self.lost:
             self.get_logger().warning(f'robot {rid} is heard again after being lost')
             self.lost.discard(rid)

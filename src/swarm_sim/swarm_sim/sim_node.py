@@ -274,7 +274,7 @@ class SimNode(Node):
         self.cmd[k] = (v, om)
         self.answered[k] = True
         if self.lockstep and self._wall_start is not None and self._all_answered():
-            self._do_step()
+            self._tick()
 
     def _all_answered(self) -> bool:
         return bool(self.answered.all())
@@ -291,6 +291,15 @@ class SimNode(Node):
                 and self.count_subscribers('/clock') >= self.n + 1 + extra)
 
     def _tick(self):
+        try:
+            self._advance()
+        except Exception:
+            # a SIGINT/SIGTERM shuts the context down under a running step (its publishers
+            # then fail): a normal stop, not an error to log
+            if self.context.ok():
+                raise
+
+    def _advance(self):
         now = time.monotonic()
         if self._wall_start is None:
             ready = self._robots_ready()
@@ -313,7 +322,7 @@ class SimNode(Node):
                 self._do_step()
             elif now - self._step_wall > self.lockstep_timeout_s:
                 self.late_steps += 1
-                late = [k + 1 for k in np.flatnonzero(~self.answered)]
+                late = [int(k) + 1 for k in np.flatnonzero(~self.answered)]
                 self.get_logger().warning(
                     f'lock-step: no command from robot(s) {late} for the step at '
                     f't={self.sim.time:.2f} s after {self.lockstep_timeout_s} s: stepping on '
@@ -333,7 +342,9 @@ class SimNode(Node):
         self.answered[:] = False
         self._step_wall = time.monotonic()
         stamp = to_time(out.time)
-        self._publish_clock()
+        # the step's sensor data first, its clock last: a robot that wakes for the clock finds
+        # this step's ToF and samples already queued, so it decides on what the robot senses at
+        # t (as in the batch engine, which senses and decides within one step), in one wake-up
         if out.accel is not None:
             self._publish_accel(out.accel)
         if out.tof_due:
@@ -342,6 +353,7 @@ class SimNode(Node):
             self._publish_poses(stamp)
         if self.camera is not None and self.camera.due(out.time):
             self._publish_frame(out.time, stamp)
+        self._publish_clock()
 
     def _publish_accel(self, a):
         self.chunk_seq += 1
