@@ -248,7 +248,8 @@ for i in $(seq 1 "$ROBOTS"); do
 done
 if [ "$BACKEND" = sim ]; then
   EXTRA=0; [ "$RECORD" = true ] && EXTRA=1
-  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA" -p "wait_for_robots_s:=$(( 30 + 3 * ROBOTS )).0" -p "camera:=$CAMERA"
+  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA" -p "wait_for_robots_s:=$(( 30 + 3 * ROBOTS )).0" -p "camera:=$CAMERA" \
+    -p "t_stop:=$(awk "BEGIN{printf \"%.3f\", $T_END + 1}")"  # a second past t_end: the monitor has ended the trial
 else
   # the bridge publishes /clock (trial time) and /arena, so every other node runs as in a sim trial
   if [ -z "$PORT" ]; then

@@ -197,3 +197,6 @@ def test_lockstep_trial_waits_for_every_robot(tmp_path):
     # since every robot answers every clock (the clock once jumped back a second at some whole
     # seconds, and the robots rightly did not answer it)
     assert late == 0, f'{late} of {steps} lock-step steps went ahead without a robot'
+    # the sim stops a second past t_end (run_trial.sh sets t_stop) instead of running on
+    stopped = float(re.search(r'stopped at t=(\S+) s', log).group(1))
+    assert stopped <= 15 + 1 + 1e-6

@@ -3,6 +3,7 @@
 import re
 import subprocess
 
+from procs import wait_until
 import pytest
 import yaml
 
@@ -21,10 +22,16 @@ def test_list_echo_and_hz_on_a_live_talker(procs, ros2_cmd):
     echo = procs.start([ros2_cmd, 'topic', 'echo', '/swarm/broadcast', '-n', '3'])
     field = procs.start([ros2_cmd, 'topic', 'echo', '/swarm/broadcast',
                          'swarm_msgs/msg/Opinion', '--once', '--field', 'sender_id'])
-    listing = subprocess.run([ros2_cmd, 'topic', 'list', '-t'], capture_output=True, text=True,
-                             timeout=60)
-    assert listing.returncode == 0, listing.stderr
-    assert '/swarm/broadcast [swarm_msgs/msg/Opinion]' in listing.stdout.splitlines()
+    # `topic list` shows what is discovered when it runs: ask until the talker is up
+    listings = []
+
+    def listed():
+        listings.append(subprocess.run([ros2_cmd, 'topic', 'list', '-t'], capture_output=True,
+                                       text=True, timeout=60))
+        return '/swarm/broadcast [swarm_msgs/msg/Opinion]' in listings[-1].stdout.splitlines()
+
+    assert wait_until(listed, 30.0, interval=0.2), listings[-1].stdout
+    assert all(r.returncode == 0 for r in listings), listings[-1].stderr
 
     out, err = echo.communicate(timeout=60)
     assert echo.returncode == 0, err

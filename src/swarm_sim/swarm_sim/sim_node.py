@@ -41,10 +41,11 @@ Parameters (read-only):
         0.05): physics step, s; rtf (double, default 20.0): target real-time factor;
         lockstep (bool, default false); accel_chunk_s (double, default 0.1); tof_period_s
         (double, default 0.05); pose_period_s (double, default 0.1); wait_for_robots_s (double,
-        default 20.0): wall s to wait, before the first step, until every robot's cmd_vel is
-        published, every /robot_<i>/state has 1 + extra_subscribers subscribers,
-        /swarm/broadcast n_robots + extra_subscribers and /clock n_robots + 1 +
-        extra_subscribers (robots, monitor, the others); extra_subscribers (int, default 0):
+        default 20.0): wall s to wait, before the first step, until every robot's cmd_vel,
+        accel and ToF topics have matched this node's subscription / publishers, every
+        /robot_<i>/state has 1 + extra_subscribers subscribers, /swarm/broadcast n_robots +
+        extra_subscribers, and /clock has matched n_robots + 1 + extra_subscribers readers
+        (robots, monitor, the others); extra_subscribers (int, default 0):
         listeners besides the robots and the monitor (1 when a recorder runs);
         lockstep_timeout_s (double, default 2.0): wall s to wait for a robot in
         lock-step before stepping without it; t_stop (double, default 0 = never): stop stepping
@@ -164,15 +165,15 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
         self.arena_pub = self.create_publisher(Arena, '/arena', qos.LATCHED)
         self.poses_pub = self.create_publisher(PoseArray, '/sim/poses', 10)
-        self.accel_pub, self.tof_pub, self.pose_pub = [], [], []
+        self.accel_pub, self.tof_pub, self.pose_pub, self.cmd_sub = [], [], [], []
         for i in range(1, self.n + 1):
             ns = f'/robot_{i}'
             self.accel_pub.append(self.create_publisher(AccelChunk, f'{ns}/accel', qos.ACCEL))
             self.tof_pub.append([self.create_publisher(Range, f'{ns}/tof/{name}', qos.SENSOR)
                                  for name in TOF_NAMES])
             self.pose_pub.append(self.create_publisher(PoseStamped, f'{ns}/pose_gt', 10))
-            self.create_subscription(Twist, f'{ns}/cmd_vel',
-                                     lambda m, k=i - 1: self._on_cmd(k, m), qos.COMMAND)
+            self.cmd_sub.append(self.create_subscription(
+                Twist, f'{ns}/cmd_vel', lambda m, k=i - 1: self._on_cmd(k, m), qos.COMMAND))
         self._publish_arena()
         self._ranges = self._make_ranges()
         self._wall_start = None
@@ -284,11 +285,16 @@ class SimNode(Node):
         monitor on each state, ``extra_subscribers`` more such as a recorder) has subscribed;
         the robots, the monitor and the extra listeners to /clock too (all run on sim time)."""
         extra = self.extra_subscribers
-        return (all(self.count_publishers(f'/robot_{i}/cmd_vel') > 0
-                    and self.count_subscribers(f'/robot_{i}/state') >= 1 + extra
-                    for i in range(1, self.n + 1))
+        # this node's own topics by their DDS matches (a best-effort message sent before its
+        # reader matched is lost, and the graph shows a reader before it matches), the others
+        # by the graph
+        return (all(self.cmd_sub[k].get_publisher_count() > 0
+                    and self.accel_pub[k].get_subscription_count() > 0
+                    and all(p.get_subscription_count() > 0 for p in self.tof_pub[k])
+                    and self.count_subscribers(f'/robot_{k + 1}/state') >= 1 + extra
+                    for k in range(self.n))
                 and self.count_subscribers('/swarm/broadcast') >= self.n + extra
-                and self.count_subscribers('/clock') >= self.n + 1 + extra)
+                and self.clock_pub.get_subscription_count() >= self.n + 1 + extra)
 
     def _tick(self):
         try:
@@ -331,6 +337,8 @@ class SimNode(Node):
             return
         due = int((now - self._wall_start) * self.rtf / self.dt) - self.steps
         for _ in range(min(due, 10)):
+            if self.t_stop and self.sim.time >= self.t_stop:
+                break
             self._do_step()
 
     def _publish_clock(self):
@@ -416,7 +424,8 @@ class SimNode(Node):
     def achieved_rtf(self) -> float:
         if self._wall_start is None:
             return 0.0
-        return self.sim.time / max(1e-9, time.monotonic() - self._wall_start)
+        # up to the last step: a sim held at t_stop is not slower for waiting to be stopped
+        return self.sim.time / max(1e-9, self._step_wall - self._wall_start)
 
 
 def _report(node: SimNode):
