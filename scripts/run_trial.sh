@@ -5,13 +5,13 @@
 #                        [--rtf R] [--t-end T] --out DIR [options]
 #
 # Starts the recorder (ros2 bag record -> DIR/bag: every topic; with the sim backend the sim's
-# accelerometer and ToF streams only with --record-sensors), trial_monitor, N robot_node processes and the
-# sim_node (or, --backend bridge, radio_bridge and the virtual_swarm it talks to over a pty, or
-# real robots at --port; the arena is then DIR/world.txt), waits for the monitor's result, stops
-# every process (SIGINT, then SIGTERM, then SIGKILL, each by its process id), prints the result
-# JSON and leaves DIR/result.json, DIR/params.yaml, DIR/pids.txt (node name and process id, one
-# a line) and DIR/logs/<node>.log. If a node dies, the rest are stopped and the script exits
-# non-zero naming the node and its last log lines.
+# accelerometer and ToF streams only with --record-sensors), trial_monitor, N robot_node
+# processes and the sim_node (or, --backend bridge, radio_bridge and the virtual_swarm it talks
+# to over a pty, or real robots at --port; the arena is then DIR/world.txt), waits for the
+# monitor's result, stops every process (SIGINT, then SIGTERM, then SIGKILL, each by its
+# process id), prints the result JSON and leaves DIR/result.json, DIR/params.yaml, DIR/pids.txt
+# (node name and process id, one a line) and DIR/logs/<node>.log. If a node dies, the rest are
+# stopped and the script exits non-zero naming the node and its last log lines.
 set -uo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -249,7 +249,7 @@ done
 if [ "$BACKEND" = sim ]; then
   EXTRA=0; [ "$RECORD" = true ] && EXTRA=1
   start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA" -p "wait_for_robots_s:=$(( 30 + 3 * ROBOTS )).0" -p "camera:=$CAMERA" \
-    -p "t_stop:=$(awk "BEGIN{printf \"%.3f\", $T_END + 1}")"  # a second past t_end: the monitor has ended the trial
+    -p "t_stop:=$(awk "BEGIN{printf \"%.3f\", $T_END + 1}")"  # a second past t_end
 else
   # the bridge publishes /clock (trial time) and /arena, so every other node runs as in a sim trial
   if [ -z "$PORT" ]; then

@@ -5,7 +5,7 @@ runs on sim time. Free-running, it keeps ``rtf`` (real-time factor) when the mac
 reports the factor it achieves; in lock-step it advances only when every robot has answered the
 previous step with a wheel command (each robot publishes one cmd_vel per control period; set
 the robots' control_period_s to this node's dt). Before the first step it waits until every
-robot's cmd_vel publisher is seen (up to ``wait_for_robots_s``).
+robot and listener is matched on its topics (up to ``wait_for_robots_s``, see there).
 
 Publications:
     /clock (rosgraph_msgs/Clock, best-effort, depth 1 as rclcpp's ClockQoS): sim time, one
@@ -274,8 +274,8 @@ class SimNode(Node):
             return
         self.cmd[k] = (v, om)
         self.answered[k] = True
-        if self.lockstep and self._wall_start is not None and self._all_answered():
-            self._tick()
+        if self.lockstep and self._wall_start is not None:
+            self._tick()  # steps once every robot has answered
 
     def _all_answered(self) -> bool:
         return bool(self.answered.all())
@@ -321,14 +321,14 @@ class SimNode(Node):
             self.answered[:] = True  # nothing to answer before the first step
             self._publish_clock()
             return
-        if self.t_stop and self.sim.time >= self.t_stop:
+        if self._at_stop():
             return
         if self.lockstep:
             if self._all_answered():
                 self._do_step()
             elif now - self._step_wall > self.lockstep_timeout_s:
                 self.late_steps += 1
-                late = [int(k) + 1 for k in np.flatnonzero(~self.answered)]
+                late = (np.flatnonzero(~self.answered) + 1).tolist()
                 self.get_logger().warning(
                     f'lock-step: no command from robot(s) {late} for the step at '
                     f't={self.sim.time:.2f} s after {self.lockstep_timeout_s} s: stepping on '
@@ -337,9 +337,13 @@ class SimNode(Node):
             return
         due = int((now - self._wall_start) * self.rtf / self.dt) - self.steps
         for _ in range(min(due, 10)):
-            if self.t_stop and self.sim.time >= self.t_stop:
+            if self._at_stop():
                 break
             self._do_step()
+
+    def _at_stop(self) -> bool:
+        """Sim time has reached ``t_stop`` (when one is set)."""
+        return bool(self.t_stop) and self.sim.time >= self.t_stop
 
     def _publish_clock(self):
         self.clock_pub.publish(ClockMsg(clock=to_time(self.sim.time)))
