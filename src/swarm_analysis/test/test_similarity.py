@@ -110,7 +110,8 @@ def test_cli_similarity(tmp_path, capsys):
 
 
 def test_cli_simulate_calibration_runs(tmp_path, capsys):
-    """The batch engine's samples: gaps = tau + pause (collision avoidance inside tau)."""
+    """The batch engine's samples: gaps = tau (the paper preset: pause and collision avoidance
+    inside tau)."""
     a = write_records(walk_records(1), tmp_path / 'a.csv')
     world = tmp_path / 'world.txt'
     world.write_text('1,0\n3,0\n0,1\n')
@@ -123,8 +124,8 @@ def test_cli_simulate_calibration_runs(tmp_path, capsys):
     sim = load_records(saved)
     dt, _ = consecutive_gaps(sim)
     assert sim.robot.max() == 4 and dt.size > 100
-    # tau 2 s + pause 1 s, on the 0.05 s step grid
-    assert np.all((dt > 2.99) & (dt < 3.11))
+    # every tau = 2 s on the robot's clock, on the 0.05 s step grid (first step > tau)
+    assert np.all((dt > 1.99) & (dt < 2.11))
     assert set(np.unique(sim.obs)) <= {0, 1}
 
 

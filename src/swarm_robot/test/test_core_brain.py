@@ -13,6 +13,9 @@ from swarm_robot.core.rng import spawn_generators, Streams
 
 
 def config(strategy='none', theta_o=3, **decision):
+    """A config whose belief and decision follow every update (own samples and messages);
+    Algorithm 1's own-sample-only rule has its own tests."""
+    decision.setdefault('decide_on_own_sample_only', False)
     return RobotConfig(decision=DecisionParams(theta_o=theta_o, **decision),
                        strategy=StrategyParams(strategy=strategy, eta=1000.0))
 
@@ -105,7 +108,7 @@ def test_p_exactly_at_p_c_does_not_decide():
     assert st.d_f[0] == 0
 
 
-def test_received_messages_trigger_the_decision_by_default():
+def test_received_messages_trigger_the_decision_when_asked():
     cfg = config('none', theta_o=3)
     st = BrainState.new(1, cfg.decision)
     for t in range(4):
@@ -122,8 +125,20 @@ def test_decide_on_own_sample_only_waits_for_the_next_sample():
         observe(st, R0, [t % 2], float(t), cfg)
     assert integrate(st, R0, [0], [20], 9.0, cfg).size == 0
     assert st.d_f[0] == -1
+    # Algorithm 1: the message is in alpha, beta, but p is recomputed at the next own sample
+    assert st.alpha[0] == 3.0 and st.beta[0] == 23.0 and st.p[0] == 0.5
     observe(st, R0, [1], 10.0, cfg)
     assert st.d_f[0] == 0 and st.decision_time[0] == 10.0
+    assert st.p[0] == pytest.approx(beta_dist.cdf(0.5, 4, 23), rel=1e-12)
+
+
+def test_paper_preset_decides_on_own_samples_only():
+    from swarm_robot.core.params import preset
+    cfg = preset('paper')
+    assert cfg.decision.decide_on_own_sample_only
+    st = BrainState.new(1, cfg.decision)
+    integrate(st, R0, [0], [500], 1.0, cfg)
+    assert st.d_f[0] == -1 and st.p[0] == 0.5
 
 
 def test_theta_o_counts_received_when_asked():
@@ -383,7 +398,8 @@ def test_belief_is_exact_after_every_update():
 
 
 def test_non_integer_prior():
-    cfg = RobotConfig(decision=DecisionParams(theta_o=0, alpha0=0.5, beta0=0.5),
+    cfg = RobotConfig(decision=DecisionParams(theta_o=0, alpha0=0.5, beta0=0.5,
+                                              decide_on_own_sample_only=False),
                       strategy=StrategyParams(strategy='none'))
     st = BrainState.new(2, cfg.decision)
     observe(st, [0, 1], [1, 0], 1.0, cfg)

@@ -22,9 +22,10 @@ from swarm_robot.core.params import (
 CONTRACT_PAPER = {
     'gamma0_ms': 7565.0, 'gamma_ms': 15000.0, 'tau_ms': 2025.0, 'theta_c_mm': 50.0,
     'pause_ms': 500.0, 'run_clamp': 'clamp', 'run_min_s': 1.0, 'run_max_s': 30.0,
-    'ca_in_tau': False, 'speed_mps': 0.05, 'turn_rate_rad_s': 4.0,
+    'ca_in_tau': True, 'pause_in_tau': True, 'speed_mps': 0.05, 'turn_rate_rad_s': 4.0,
     'theta_o': 85, 'p_c': 0.95, 'alpha0': 1.0, 'beta0': 1.0,
-    'theta_o_counts_received': False, 'decide_on_own_sample_only': False,
+    'theta_o_counts_received': False, 'decide_on_own_sample_only': True,
+    'accuracy_at': 'end',
     'strategy': 'soft', 'eta': 1000.0, 'k': 2.0,
     'theta_e': 1.55, 'hp_a1': 0.20, 'hp_a2': 0.60, 'hp_a3': -0.60, 'rate_hz': 350.0,
     'window_s': 0.5, 'policy': 'all', 'depth': 3,
@@ -54,6 +55,7 @@ def test_rugbotsim_preset():
     # read from the authors' code (see docs/algorithm.md)
     assert d['turn_in_tau'] is False and d['tau_reset_on_turn'] is True
     assert d['soft_revises'] is False and d['pause_ms'] == 1000.0
+    assert d['pause_in_tau'] is False and d['accuracy_at'] == 'decision'
     with pytest.raises(ValueError, match="preset='webots' is not allowed"):
         preset('webots')
 

@@ -150,9 +150,20 @@ def sample_steps(p, steps, tof_fn=None, seed=3):
 
 
 def test_pause_sample_move_timing():
-    # tau = 2.025 s: due once more than 2.025 s counted, i.e. after 41 steps of 50 ms;
-    # the pause of 500 ms is 10 steps (start in the first, done in the last); then 41 again
+    # tau = 2.025 s: due once more than 2.025 s counted, i.e. after 41 steps of 50 ms; the
+    # pause of 500 ms is 10 steps (start in the first, done in the last) and counts (the
+    # paper's "every tau ms"): a sample starts every 41 steps
     starts, dones, vs, ws = sample_steps(WalkParams(), 200)
+    assert starts == [41, 82, 123, 164]
+    assert dones == [50, 91, 132, 173]
+    for a, b in zip(starts, dones):
+        assert (vs[a:b + 1] == 0).all() and (ws[a:b + 1] == 0).all()
+    assert (np.abs(vs[51:82]) + np.abs(ws[51:82]) > 0).all()
+
+
+def test_pause_outside_tau_timing():
+    # pause_in_tau false (the authors' code): 41 counted steps after each pause
+    starts, dones, vs, ws = sample_steps(WalkParams(pause_in_tau=False), 200)
     assert starts == [41, 92, 143, 194]
     assert dones == [50, 101, 152]
     for a, b in zip(starts, dones):
@@ -193,13 +204,14 @@ def counted_steps_check(p, steps, rows=40, wall_p=0.0, seed=4):
 
     The mode a step was spent in: PAUSE if a sample starts in it, AVOID if an avoidance turn
     starts in it, else the mode the row was in when the step began. Driving always counts,
-    a random-walk turn with turn_in_tau, an avoidance turn with ca_in_tau, a pause never.
+    a random-walk turn with turn_in_tau, an avoidance turn with ca_in_tau, a pause with
+    pause_in_tau (its first step then starts the new count).
     """
     s = Streams(spawn_generators(seed, rows))
     st = WalkState.new(rows, s, p)
     rng = np.random.default_rng(seed)
     counted = np.zeros(rows, dtype=np.int64)
-    counts_by_mode = np.array([True, p.turn_in_tau, p.ca_in_tau, False])
+    counts_by_mode = np.array([True, p.turn_in_tau, p.ca_in_tau, p.pause_in_tau])
     checked = 0
     for _ in range(steps):
         tof = tof_free(rows)
@@ -214,7 +226,7 @@ def counted_steps_check(p, steps, rows=40, wall_p=0.0, seed=4):
             assert counted[r] == 41, (r, counted[r])
             checked += 1
         counted += counts_by_mode[step_mode]
-        counted[o.start_rows] = 0
+        counted[o.start_rows] = int(p.pause_in_tau)
         if p.tau_reset_on_turn:
             # the count restarts when a random-walk turn ends
             counted[(mode_before == TURN) & (st.mode == FORWARD)] = 0
@@ -223,9 +235,11 @@ def counted_steps_check(p, steps, rows=40, wall_p=0.0, seed=4):
 
 @pytest.mark.parametrize('turn_in_tau,ca_in_tau,reset', [
     (True, False, False), (False, False, False), (True, True, False), (False, True, True)])
-def test_tau_counts_the_right_time(turn_in_tau, ca_in_tau, reset):
+@pytest.mark.parametrize('pause_in_tau', [False, True])
+def test_tau_counts_the_right_time(turn_in_tau, ca_in_tau, reset, pause_in_tau):
     p = WalkParams(gamma0_ms=800.0, gamma_ms=600.0, run_min_s=0.2, pause_ms=300.0,
-                   turn_in_tau=turn_in_tau, ca_in_tau=ca_in_tau, tau_reset_on_turn=reset)
+                   turn_in_tau=turn_in_tau, ca_in_tau=ca_in_tau, tau_reset_on_turn=reset,
+                   pause_in_tau=pause_in_tau)
     assert counted_steps_check(p, 1500, wall_p=0.01) > 100
 
 
@@ -409,10 +423,10 @@ def test_output_unpacks_as_the_contract_tuple():
     assert done is out.sample_done and len(out) == 4 and out[1] is omega
 
 
-@pytest.mark.parametrize('pause_ms', [0.0, 30.0, 500.0])
+@pytest.mark.parametrize('pause_ms', [0.0, 30.0, 280.0, 500.0])
 def test_event_rows_match_masks(pause_ms):
     p = WalkParams(tau_ms=300.0, pause_ms=pause_ms, gamma0_ms=500.0, gamma_ms=300.0,
-                   run_min_s=0.1)
+                   run_min_s=0.1, pause_in_tau=pause_ms < 300.0)
     n = 300
     s = Streams(spawn_generators(9, n))
     st = WalkState.new(n, s, p)

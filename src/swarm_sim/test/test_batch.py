@@ -107,7 +107,7 @@ def test_records_consistent_with_metrics():
 
 def test_idle_run_samples_near_uniform_and_tau_plus_pause_apart():
     # never decide (theta_o huge); collision-avoidance time inside tau
-    cfg = _cfg('none', theta_o=10**9, ca_in_tau=True)
+    cfg = _cfg('none', theta_o=10**9, ca_in_tau=True, pause_in_tau=False)
     res = run_batch(cfg, 5, 10, WORLD, t_end=600, log_samples=True)
     counts = np.zeros(25)
     gaps = []

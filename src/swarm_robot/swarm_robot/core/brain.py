@@ -17,7 +17,10 @@ updates ``decision_time`` (time of the latest change), ``p_at_decision``, ``prev
 ``n_changes``, and the changed rows are returned so a caller can log (row, time, old, new) as
 ``(rows, state.decision_time[rows], state.prev_d_f[rows], state.d_f[rows])``.
 
-The belief p = I_0.5(alpha, beta) is kept current for every row. With an integer prior (the
+The belief p = I_0.5(alpha, beta) is recomputed after every own observation, and with
+``decide_on_own_sample_only`` false also after every received message (the decision is then
+checked there too); with it true (Algorithm 1, the default) a message only adds to alpha and
+beta, and p and the decision wait for the robot's next own sample. With an integer prior (the
 paper's Beta(1, 1)) alpha and beta stay integers and p comes from the table of binomial tails
 of ``belief.IntegerBelief`` (exact to double rounding); otherwise from scipy's betainc. The pure
 helpers (``soft_probability``, ``soft_delta``) and ``belief.belief_p`` always use betainc.

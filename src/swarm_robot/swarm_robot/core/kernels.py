@@ -43,8 +43,8 @@ EPS_S = 1e-9
  P_RUN_MAX_S, P_CA_IN_TAU, P_SPEED, P_TURN_RATE, P_TURN_IN_TAU, P_TAU_RESET,
  P_THETA_O, P_P_C, P_ALPHA0, P_BETA0, P_COUNTS_RECEIVED, P_OWN_SAMPLE_ONLY, P_CAN_REVISE,
  P_INTEGER_PRIOR, P_STRATEGY, P_ETA, P_K, P_POLICY, P_DEPTH, P_READ_PER,
- P_THETA_E) = range(28)
-N_PARAMS = 28
+ P_THETA_E, P_PAUSE_IN_TAU) = range(29)
+N_PARAMS = 29
 RUN_CLAMPS = ('clamp', 'abs', 'redraw')
 STRATEGY_CODES = ('none', 'positive', 'soft')
 POLICY_CODES = ('all', 'fifo3')
@@ -65,6 +65,7 @@ def _walk_into(v: np.ndarray, p: WalkParams) -> None:
     v[P_TURN_RATE] = p.turn_rate_rad_s
     v[P_TURN_IN_TAU] = float(p.turn_in_tau)
     v[P_TAU_RESET] = float(p.tau_reset_on_turn)
+    v[P_PAUSE_IN_TAU] = float(p.pause_in_tau)
 
 
 @functools.lru_cache(maxsize=512)
@@ -134,7 +135,7 @@ def _tau_rate(m, P):
         return P[P_TURN_IN_TAU]
     if m == AVOID:
         return P[P_CA_IN_TAU]
-    return 0.0
+    return P[P_PAUSE_IN_TAU]
 
 
 @kernel(inline=True)
@@ -167,7 +168,7 @@ def walk_row(i, dt, tofmin, P, ws, buf, pos):
         v = 0.0
         w = wrate * turn_dir[i]
     hit = m0 == FORWARD and tofmin < P[P_THETA_C_MM]
-    due = tau_timer[i] > P[P_TAU_S] + EPS_S
+    due = m0 != PAUSE and tau_timer[i] > P[P_TAU_S] + EPS_S
     end = tl0 <= dt + EPS_S
     # time passes in the mode the step started in; event rows are corrected below
     time_left[i] = tl0 - dt
@@ -182,7 +183,7 @@ def walk_row(i, dt, tofmin, P, ws, buf, pos):
     if due:
         start = True
         if pause_s > EPS_S:
-            tau_timer[i] = 0.0
+            tau_timer[i] = P[P_PAUSE_IN_TAU] * dt     # the pause's first step (if it counts)
             resume_mode[i] = m0
             resume_left[i] = tl0
             mode[i] = PAUSE
@@ -362,10 +363,10 @@ def integrate_row(i, ones, total, now, P, bs, tb):
     nr = n_recv[i] + total
     n_recv[i] = nr
     n_recv_pos[i] += ones
+    if P[P_OWN_SAMPLE_ONLY] != 0.0:               # Algorithm 1: p waits for an own sample
+        return False
     p = belief(a, b, P, tb)
     bs[6][i] = p
-    if P[P_OWN_SAMPLE_ONLY] != 0.0:
-        return False
     count = n_own[i]
     if P[P_COUNTS_RECEIVED] != 0.0:
         count = count + nr

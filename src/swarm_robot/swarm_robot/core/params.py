@@ -115,11 +115,12 @@ class WalkParams(_Validated):
     run_clamp: str = 'clamp'
     run_min_s: float = 1.0
     run_max_s: float = 30.0
-    ca_in_tau: bool = False
+    ca_in_tau: bool = True
     speed_mps: float = 0.05
     turn_rate_rad_s: float = 4.0
     turn_in_tau: bool = True
     tau_reset_on_turn: bool = False
+    pause_in_tau: bool = True
 
     SPECS: ClassVar[dict[str, ParamSpec]] = {
         'gamma0_ms': ParamSpec(_F, 0.0, 1e6, description='location of the Cauchy run '
@@ -140,7 +141,8 @@ class WalkParams(_Validated):
         'run_max_s': ParamSpec(_F, 0.0, 1e5, description='upper run-duration bound '
                                '(clamp, redraw), s'),
         'ca_in_tau': ParamSpec(_B, description='collision-avoidance turning time counts '
-                               "towards tau (the authors' code: true)"),
+                               "towards tau (the paper, every tau ms: true; the authors' code: "
+                               'true)'),
         'speed_mps': ParamSpec(_F, 0.0, 1.0, lo_open=True, description='forward speed, m/s'),
         'turn_rate_rad_s': ParamSpec(_F, 0.0, 100.0, lo_open=True, description='turn rate '
                                      'in place, rad/s'),
@@ -148,12 +150,19 @@ class WalkParams(_Validated):
                                  "tau (the paper: true; the authors' code: false)"),
         'tau_reset_on_turn': ParamSpec(_B, description='the tau timer restarts after each '
                                        "random-walk turn (the authors' code: true)"),
+        'pause_in_tau': ParamSpec(_B, description='the sampling pause counts towards tau, so '
+                                  'samples start every tau on the robot\'s clock (the paper: '
+                                  "true; the authors' code: false)"),
     }
 
     def _check_together(self) -> None:
         if self.run_max_s < self.run_min_s:
             raise ValueError(f'run_max_s={_fmt(self.run_max_s)} is out of range: must be in '
                              f'[run_min_s={_fmt(self.run_min_s)}, 1e5]')
+        if self.pause_in_tau and self.pause_ms >= self.tau_ms:
+            raise ValueError(f'pause_ms={_fmt(self.pause_ms)} is out of range: with '
+                             f'pause_in_tau it must be in [0, tau_ms={_fmt(self.tau_ms)}) (a '
+                             'pause inside tau must end before the next sample is due)')
 
     @property
     def gamma0_s(self) -> float:
@@ -185,8 +194,9 @@ class DecisionParams(_Validated):
     alpha0: float = 1.0
     beta0: float = 1.0
     theta_o_counts_received: bool = False
-    decide_on_own_sample_only: bool = False
+    decide_on_own_sample_only: bool = True
     soft_revises: bool = True
+    accuracy_at: str = 'end'
 
     SPECS: ClassVar[dict[str, ParamSpec]] = {
         'theta_o': ParamSpec(_I, 0, 10**9, description='a decision needs strictly more '
@@ -197,10 +207,16 @@ class DecisionParams(_Validated):
         'beta0': ParamSpec(_F, 0.0, 1e6, lo_open=True, description='Beta prior beta'),
         'theta_o_counts_received': ParamSpec(_B, description='theta_o counts own samples '
                                              "plus received messages (the authors' code)"),
-        'decide_on_own_sample_only': ParamSpec(_B, description='check the decision only '
-                                               "after an own sample (the authors' code)"),
+        'decide_on_own_sample_only': ParamSpec(_B, description='recompute the belief and '
+                                               'check the decision only after an own sample '
+                                               "(Algorithm 1 and the authors' code: true; false: "
+                                               'also after every received message)'),
         'soft_revises': ParamSpec(_B, description='under soft feedback a decision may be '
                                   "revised (the paper: true; the authors' code: false)"),
+        'accuracy_at': ParamSpec(_C, choices=('end', 'decision'), description='accuracy: the '
+                                 "mean belief in the correct answer at the swarm's decision "
+                                 "time ('end', the paper) or at each robot's own decision "
+                                 "('decision')"),
     }
 
 
@@ -334,9 +350,10 @@ def preset(name: str = 'paper') -> RobotConfig:
         return RobotConfig(
             walk=WalkParams(gamma0_ms=7860.0, gamma_ms=10725.0, tau_ms=3778.0,
                             theta_c_mm=55.0, ca_in_tau=True, pause_ms=1000.0,
-                            turn_in_tau=False, tau_reset_on_turn=True),
+                            turn_in_tau=False, tau_reset_on_turn=True, pause_in_tau=False),
             decision=DecisionParams(theta_o=381, theta_o_counts_received=True,
-                                    decide_on_own_sample_only=True, soft_revises=False),
+                                    decide_on_own_sample_only=True, soft_revises=False,
+                                    accuracy_at='decision'),
             strategy=StrategyParams(strategy='soft', eta=1500.0, k=2.0),
             sensing=SensingParams(theta_e=1.33),
         )

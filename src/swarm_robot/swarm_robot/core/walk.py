@@ -12,8 +12,11 @@ A state machine per row, stepped with ``walk_step(state, tof_mm, dt, params, str
 - PAUSE: once more than tau of counted time has passed since the last sample, the robot stops
   for ``pause_ms`` (v = omega = 0): ``sample_start`` in the first step of the pause,
   ``sample_done`` in its last (the observation is taken then); then it resumes what it was
-  doing. Counted time: FORWARD always; TURN if ``turn_in_tau``; AVOID if ``ca_in_tau``; never
-  PAUSE. ``tau_reset_on_turn`` restarts the count after every random-walk turn.
+  doing. Counted time: FORWARD always; TURN if ``turn_in_tau``; AVOID if ``ca_in_tau``; PAUSE
+  if ``pause_in_tau`` (the count then restarts at the pause's first step, so with all three
+  a sample starts every tau of the robot's clock, the paper's "every tau ms"; with
+  ``pause_in_tau`` false it restarts after the pause). ``tau_reset_on_turn`` restarts the
+  count after every random-walk turn.
 
 Time is discrete: a step is spent in one mode. A segment (run, turn, pause) that ends inside
 a step gives a partial command in that step (v or omega scaled by the fraction of the step it

@@ -364,6 +364,11 @@ def _records(seed, trial_ids, cfgs, pset, R, dt, t_end, trial_k, t_stop, fill, m
     beta = st.beta.reshape(shape)
     m = metrics.trial_metrics(d_f, dtime, p_dec, fill, t_end, p_end=p)
     m = {k: np.atleast_1d(np.asarray(v)) for k, v in m.items()}
+    acc_end = np.atleast_1d(metrics.trial_metrics(d_f, dtime, p_dec, fill, t_end, p_end=p,
+                                                  accuracy_at='end')['accuracy'])
+    at_end = np.array([cfgs[c].decision.accuracy_at == 'end' for c in pset])
+    acc_dec = m['accuracy']
+    m['accuracy'] = np.where(at_end, acc_end, acc_dec)
     eps = metrics.robot_costs(d_f, dtime, alpha, beta, fill, t_end)
     sent = rad[2].reshape(shape)
     lost = rad[3].reshape(shape)
@@ -391,6 +396,8 @@ def _records(seed, trial_ids, cfgs, pset, R, dt, t_end, trial_k, t_stop, fill, m
                    fill=float(fill[i]), **meta[i])
         rec['decision_time'] = float(m['decision_time'][i])
         rec['accuracy'] = float(m['accuracy'][i])
+        rec['accuracy_at_decision'] = float(acc_dec[i])
+        rec['accuracy_at_end'] = float(acc_end[i])
         rec['n_decided'] = int(m['n_decided'][i])
         rec['n_correct'] = int(m['n_correct'][i])
         rec['all_decided'] = bool(m['all_decided'][i])
