@@ -151,7 +151,7 @@ class WalkParams(_Validated):
         'tau_reset_on_turn': ParamSpec(_B, description='the tau timer restarts after each '
                                        "random-walk turn (the authors' code: true)"),
         'pause_in_tau': ParamSpec(_B, description='the sampling pause counts towards tau, so '
-                                  'samples start every tau on the robot\'s clock (the paper: '
+                                  "samples start every tau on the robot's clock (the paper: "
                                   "true; the authors' code: false)"),
     }
 
