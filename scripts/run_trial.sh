@@ -5,7 +5,7 @@
 #                        [--rtf R] [--t-end T] --out DIR [options]
 #
 # Starts the recorder (ros2 bag record -> DIR/bag: every topic; with the sim backend the sim's
-# accelerometer and ToF streams only with --record-sensors), trial_monitor, N robot_node
+# ToF streams only with --record-sensors), trial_monitor, N robot_node
 # processes and the sim_node (or, --backend bridge, radio_bridge and the virtual_swarm it talks
 # to over a pty, or real robots at --port; the arena is then DIR/world.txt), waits for the
 # monitor's result, stops every process (SIGINT, then SIGTERM, then SIGKILL, each by its
@@ -35,15 +35,17 @@ usage: run_trial.sh --strategy none|positive|soft --fill F --seed S --robots N -
   --out        output folder (created; must not hold a previous trial)
   --preset     robot parameter preset (default paper)
   --params     YAML of robot parameter overrides (flat names, docs/algorithm.md)
-  --sensor     sim accelerometer model: ideal (clean, tile under the centre) or accelerometer
+  --sensor     sim sensor model of the sample windows: ideal (clean, tile under the centre),
+               gamma (the authors' drawn energies) or accelerometer (fitted to the real robots)
   --loss       broadcast drop probability applied by each receiving robot, 0..1 (default 0)
-  --lockstep   the sim waits for every robot each step instead of free-running
+  --lockstep   the sim waits for every robot each step instead of free-running: the trial
+               is then robot by robot the batch engine's trial 0 of --seed
   --backend    sim (default) or bridge: radio_bridge + virtual_swarm (virtual robots and their
                gateway on a pty, driven by the simulated arena), or real robots with --port
   --no-record  do not record a bag
-  --record-sensors  sim backend: also record /robot_<i>/accel and /robot_<i>/tof/* (the sim
-               makes them from the seed and the poses; they are ~80 % of the messages and cost
-               the trial speed, docs/live-trial.md). The bridge backend always records them.
+  --record-sensors  sim backend: also record /robot_<i>/tof/* (the sim makes them from the
+               poses; they are most of the messages and cost the trial speed,
+               docs/live-trial.md). The bridge backend always records its sensor streams.
   --domain     ROS_DOMAIN_ID (default: random in 1..101)
   --timeout    wall-clock limit of the whole trial, s (default 1800)
   --camera     the sim renders the overhead camera and camera_node tracks the robots in it
@@ -102,9 +104,10 @@ is_num "$RTF" && awk "BEGIN{exit !($RTF > 0)}" || die "--rtf '$RTF' is not allow
 is_num "$T_END" && awk "BEGIN{exit !($T_END > 0)}" || die "--t-end '$T_END' is not allowed: give a number > 0"
 is_num "$LOSS" && awk "BEGIN{exit !($LOSS >= 0 && $LOSS <= 1)}" || die "--loss '$LOSS' is not allowed: give a number in [0, 1]"
 case "$PRESET" in paper|rugbotsim) ;; *) die "--preset '$PRESET' is not allowed: use paper or rugbotsim" ;; esac
-case "$SENSOR" in ideal|accelerometer) ;; *) die "--sensor '$SENSOR' is not allowed: use ideal or accelerometer" ;; esac
+case "$SENSOR" in ideal|gamma|accelerometer) ;; *) die "--sensor '$SENSOR' is not allowed: use ideal, gamma or accelerometer" ;; esac
 case "$BACKEND" in sim|bridge) ;; *) die "--backend '$BACKEND' is not allowed: use sim or bridge" ;; esac
 [ "$CAMERA" = false ] || [ "$BACKEND" = sim ] || die "--camera needs --backend sim (sim_node renders the frames)"
+[ "$SENSOR" != gamma ] || [ "$BACKEND" = sim ] || die "--sensor gamma needs --backend sim (the virtual robots stream ideal or accelerometer samples)"
 is_int "$TIMEOUT" || die "--timeout '$TIMEOUT' is not allowed: give whole seconds"
 if [ "$BACKEND" = bridge ]; then
   [ "$RTF_SET" = true ] || RTF=1
@@ -232,7 +235,7 @@ RA=(--ros-args --params-file "$PARAM_FILE")
 if [ "$RECORD" = true ]; then
   EXCLUDE=()
   if [ "$BACKEND" = sim ] && [ "$RECORD_SENSORS" = false ]; then
-    EXCLUDE=(--exclude-regex '^/robot_[0-9]+/(accel|tof/(center|left|right))$')
+    EXCLUDE=(--exclude-regex '^/robot_[0-9]+/tof/(center|left|right)$')
   fi
   start recorder ros2 bag record -a -o "$OUT/bag" --use-sim-time "${EXCLUDE[@]}"
 fi
@@ -243,8 +246,10 @@ if [ "$CAMERA" = true ]; then  # before the sim, so that it sees the first frame
   start camera_node ros2 run swarm_tracker camera_node "${RA[@]}" -p "camera_info_topic:=/camera/camera_info" \
     -p "qos_overrides./camera/image_raw.subscription.reliability:=reliable"  # 2 MB frames: see swarm_tracker/qos.py
 fi
+SOURCE=request; [ "$BACKEND" = bridge ] && SOURCE=stream  # the bridge streams the IMU
 for i in $(seq 1 "$ROBOTS"); do
-  start "robot_$i" ros2 run swarm_robot robot_node "${RA[@]}" -p "robot_id:=$i" -r "__ns:=/robot_$i" -r "__node:=robot_node"
+  start "robot_$i" ros2 run swarm_robot robot_node "${RA[@]}" -p "robot_id:=$i" -p "lockstep:=$LOCKSTEP" \
+    -p "sample_source:=$SOURCE" -r "__ns:=/robot_$i" -r "__node:=robot_node"
 done
 if [ "$BACKEND" = sim ]; then
   EXTRA=0; [ "$RECORD" = true ] && EXTRA=1

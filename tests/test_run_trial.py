@@ -59,7 +59,8 @@ def test_bag_has_every_topic_with_its_type(trial):
     for i in (1, 2, 3):
         expect[f'/robot_{i}/state'] = 'swarm_msgs/msg/RobotState'
         expect[f'/robot_{i}/cmd_vel'] = 'geometry_msgs/msg/Twist'
-        expect[f'/robot_{i}/accel'] = 'swarm_msgs/msg/AccelChunk'
+        expect[f'/robot_{i}/sample'] = 'swarm_msgs/msg/SampleWindow'
+        expect[f'/robot_{i}/sample_request'] = 'swarm_msgs/msg/SampleRequest'
         expect[f'/robot_{i}/pose_gt'] = 'geometry_msgs/msg/PoseStamped'
         for s in ('center', 'left', 'right'):
             expect[f'/robot_{i}/tof/{s}'] = 'sensor_msgs/msg/Range'

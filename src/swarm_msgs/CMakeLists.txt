@@ -13,6 +13,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrialResult.msg"
   "msg/Arena.msg"
   "msg/RadioFrame.msg"
+  "msg/SampleRequest.msg"
+  "msg/SampleWindow.msg"
+  "msg/StepAck.msg"
+  "msg/StepSync.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

@@ -1,39 +1,56 @@
 """robot_node: one robot of the swarm (swarm_robot.core.robot.Robot under a thin ROS shell).
 
-Every control period (sim time) the robot runs its random walk on its latest ToF ranges,
-publishes wheel commands, and, after each sample window, turns the window's accelerometer
-samples into an observation, updates its Beta belief and decision, and broadcasts its opinion.
-Broadcasts it hears are filtered for duplicates (per-sender seq), put through its drop model
-and integrated. Malformed input is logged (throttled), counted in RobotState.malformed_inputs
-and otherwise ignored: the node does not die of it.
+Every control step (sim time) the robot runs its one compiled step (``Robot.step``: sense,
+observe, decide, broadcast, receive, walk; the batch engine's step) on its latest inputs and
+publishes the wheel command, its opinion after each own observation, and a request for the
+sample window of each pause it starts. Malformed input is logged (throttled), counted in
+RobotState.malformed_inputs and otherwise ignored: the node does not die of it.
+
+Free-running, a step is taken on each /clock update a control period after the last. In
+lock-step (``lockstep:=true``) a step is taken when the sim's StepSync for it has come and
+every input the step needs is in (``Robot.ready``: the step's ToF, the window it senses, every
+opinion broadcast before it); the robot then answers with a StepAck. A lock-step robot steps
+exactly as its twin in the batch engine (docs/live-trial.md, "Lock-step").
 
 Run one per robot, in the robot's namespace:
     ros2 run swarm_robot robot_node --ros-args -r __ns:=/robot_1 -p robot_id:=1 \
         --params-file params.yaml
 
 Subscriptions (relative to the namespace, e.g. /robot_1/...):
-    accel (swarm_msgs/AccelChunk, best-effort, depth 100): raw IMU samples, m/s^2.
+    sample (swarm_msgs/SampleWindow, reliable): sample_source 'request': the window asked for.
+    accel (swarm_msgs/AccelChunk, best-effort, depth 100): sample_source 'stream': raw IMU
+        samples, m/s^2 (the radio bridge).
     tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS): ToF at 0, +25, -25 deg, m.
     /swarm/broadcast (swarm_msgs/Opinion, best-effort): every robot's opinions.
+    /sim/step (swarm_msgs/StepSync, reliable): lock-step only.
     /clock (rosgraph_msgs/Clock): sim time (use_sim_time defaults to true), through rclpy's
-        TimeSource; the control period is counted on its updates.
+        TimeSource; free-running, the control period is counted on its updates.
 Publications:
     cmd_vel (geometry_msgs/Twist, best-effort, depth 1): linear.x m/s, angular.z rad/s.
+    sample_request (swarm_msgs/SampleRequest, reliable): sample_source 'request'.
     state (swarm_msgs/RobotState, reliable): after every change, and every state_period_s.
-    /swarm/broadcast (swarm_msgs/Opinion, best-effort): one opinion after each observation.
+    /swarm/broadcast (swarm_msgs/Opinion, best-effort): one opinion after each observation,
+        stamped with the step's sim time.
+    /lockstep/ack (swarm_msgs/StepAck, reliable): lock-step only, one per step.
 Parameters (read-only; ranges are enforced):
-    robot_id (int, 1..65535, required): this robot's id.
+    robot_id (int, 1..n_robots, required): this robot's id.
+    n_robots (int, 1..1000, default 5): robots in the trial (the opinions' senders).
     preset (string, 'paper' | 'rugbotsim', default 'paper'): defaults for everything below.
     seed (int, default 0): trial seed; the robot draws from the streams robot robot_id - 1 of
         trial 0 of this seed has in the batch engine (swarm_robot.core.rng seed layout).
-    drop_prob (double, [0, 1], default 0.0): probability that a received opinion is dropped.
-    control_period_s (double, default 0.05): control period, s of sim time.
+    drop_prob (double, [0, 1], default 0.0): probability that a broadcast copy is lost (the
+        batch engine's link model, the same draws: core.robot.LinkReplay).
+    lockstep (bool, default false): step on the sim's StepSync (see above).
+    sample_source (string, 'request' | 'stream', default 'request'): windows from the sim on
+        request, or cut from an accelerometer stream.
+    control_period_s (double, default 0.05): control period, s of sim time (the sim's dt).
     state_period_s (double, default 1.0): RobotState heartbeat period, s of sim time.
     every parameter of swarm_robot.core.params (docs/algorithm.md): strategy, eta, k,
         gamma0_ms, gamma_ms, tau_ms, theta_c_mm, pause_ms, run_clamp, run_min_s, run_max_s,
-        ca_in_tau, speed_mps, turn_rate_rad_s, turn_in_tau, tau_reset_on_turn, theta_o, p_c,
-        alpha0, beta0, theta_o_counts_received, decide_on_own_sample_only, soft_revises,
-        theta_e, hp_a1, hp_a2, hp_a3, rate_hz, window_s, policy, depth, read_per.
+        ca_in_tau, speed_mps, turn_rate_rad_s, turn_in_tau, tau_reset_on_turn, pause_in_tau,
+        theta_o, p_c, alpha0, beta0, theta_o_counts_received, decide_on_own_sample_only,
+        soft_revises, accuracy_at, theta_e, hp_a1, hp_a2, hp_a3, rate_hz, window_s, policy,
+        depth, read_per.
 """
 
 from __future__ import annotations
@@ -42,7 +59,6 @@ import math
 import sys
 
 from geometry_msgs.msg import Twist
-import numpy as np
 from rcl_interfaces.msg import ParameterType
 from rclpy.clock import ClockChange, JumpThreshold
 from rclpy.duration import Duration
@@ -50,26 +66,22 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Range
 
-from swarm_msgs.msg import AccelChunk, Opinion, RobotState
+from swarm_msgs.msg import (
+    AccelChunk,
+    Opinion,
+    RobotState,
+    SampleRequest,
+    SampleWindow,
+    StepAck,
+    StepSync,
+)
 from swarm_robot import qos
-from swarm_robot.core import rng
 from swarm_robot.core.params import config_from_dict, config_to_dict, param_specs, preset, PRESETS
-from swarm_robot.core.rng import child_seed, Streams
-from swarm_robot.core.robot import Robot, warm_up
-from swarm_robot.node_utils import descriptor, plain, run_node
+from swarm_robot.core.robot import LinkParams, Robot, SAMPLE_SOURCES, warm_up
+from swarm_robot.node_utils import descriptor, plain, run_node, to_time
 
 TOF_TOPICS = ('tof/center', 'tof/left', 'tof/right')
 MAX_DT_S = 1.0  # longest control step taken at once, s (longer gaps: the sim stalled)
-
-
-def robot_generators(seed: int, robot_index: int) -> dict:
-    """Generators of robot ``robot_index`` (0-based) of trial 0 of ``seed``, by kind.
-
-    The batch engine's layout (swarm_robot.core.rng): the walk stream (which the batch engine's
-    robots also draw their messages from) and the radio stream.
-    """
-    return {name: np.random.default_rng(child_seed(seed, 0, kind, robot_index))
-            for name, kind in (('walk', rng.WALK), ('radio', rng.RADIO))}
 
 
 class RobotNode(Node):
@@ -86,16 +98,24 @@ class RobotNode(Node):
             'preset', P.PARAMETER_STRING, 'parameter preset: ' + ', '.join(PRESETS)))
         self.declare_parameter('seed', 0, plain(
             'seed', P.PARAMETER_INTEGER, 'trial seed', 0, 2**62))
+        self.declare_parameter('n_robots', 5, plain(
+            'n_robots', P.PARAMETER_INTEGER, 'robots in the trial', 1, 1000))
         self.declare_parameter('drop_prob', 0.0, plain(
-            'drop_prob', P.PARAMETER_DOUBLE, 'received opinions dropped, probability', 0, 1))
+            'drop_prob', P.PARAMETER_DOUBLE, 'broadcast copies lost, probability', 0, 1))
+        self.declare_parameter('lockstep', False, plain(
+            'lockstep', P.PARAMETER_BOOL, "step on the sim's StepSync"))
+        self.declare_parameter('sample_source', 'request', plain(
+            'sample_source', P.PARAMETER_STRING, 'sample windows: ' + ', '.join(SAMPLE_SOURCES)))
         self.declare_parameter('control_period_s', 0.05, plain(
             'control_period_s', P.PARAMETER_DOUBLE, 'control period, s', 0.001, 10.0))
         self.declare_parameter('state_period_s', 1.0, plain(
             'state_period_s', P.PARAMETER_DOUBLE, 'RobotState heartbeat period, s', 0.01, 3600))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
         self.robot_id = int(g('robot_id'))
-        if self.robot_id < 1:
-            raise ValueError('robot_id=0 is not allowed: give -p robot_id:=<1..65535>')
+        n = int(g('n_robots'))
+        if not 1 <= self.robot_id <= n:
+            raise ValueError(f'robot_id={self.robot_id} is out of range: give -p robot_id:=<1..'
+                             f'n_robots={n}>')
         base = preset(g('preset'))
         defaults = config_to_dict(base)
         values = {}
@@ -107,29 +127,35 @@ class RobotNode(Node):
         # load every compiled kernel now (from numba's cache), not at the first sample or the
         # first message, where it would hold up a lock-step sim
         warm_up()
-        gens = robot_generators(int(g('seed')), self.robot_id - 1)
-        # one stream for the walk and the messages, as the batch engine's robots have
-        walk = Streams([gens['walk']])
-        self.robot = Robot(self.robot_id, self.cfg, walk, walk, gens['radio'],
-                           drop_prob=g('drop_prob'))
+        self.robot = Robot(self.robot_id, self.cfg, seed=int(g('seed')), n_robots=n,
+                           link=LinkParams(drop_prob=float(g('drop_prob'))),
+                           sample_source=g('sample_source'))
         self.period = float(g('control_period_s'))
         self.state_period = float(g('state_period_s'))
+        self.lockstep = bool(g('lockstep'))
 
         self.cmd_pub = self.create_publisher(Twist, 'cmd_vel', qos.COMMAND)
         self.state_pub = self.create_publisher(RobotState, 'state', qos.STATE)
         self.opinion_pub = self.create_publisher(Opinion, '/swarm/broadcast', qos.BROADCAST)
-        self.create_subscription(AccelChunk, 'accel', self._on_accel, qos.ACCEL)
+        if g('sample_source') == 'request':
+            self.request_pub = self.create_publisher(SampleRequest, 'sample_request', qos.STATE)
+            self.create_subscription(SampleWindow, 'sample', self._on_window, qos.STATE)
+        else:
+            self.create_subscription(AccelChunk, 'accel', self._on_accel, qos.ACCEL)
         for i, topic in enumerate(TOF_TOPICS):
             self.create_subscription(Range, topic, lambda m, i=i: self._on_tof(i, m), qos.SENSOR)
         self.create_subscription(Opinion, '/swarm/broadcast', self._on_opinion, qos.BROADCAST)
         self._last_tick = None
         self._last_state = -math.inf
-        if self.get_parameter('use_sim_time').value:
+        self._sync = None                 # lock-step: (now, {sender: seq}) of the step to take
+        if self.lockstep:
+            self.ack_pub = self.create_publisher(StepAck, '/lockstep/ack', qos.STATE)
+            self.create_subscription(StepSync, '/sim/step', self._on_sync, qos.STATE)
+        elif self.get_parameter('use_sim_time').value:
             # on sim time the control period is counted on the clock's own updates (a jump
             # callback of the node's clock, run by the /clock subscription rclpy's TimeSource
-            # already has): every clock message is looked at, so a step of a lock-step sim is
-            # never skipped (rclpy's sim-time timers were seen to miss a period now and then),
-            # and the robot does not take each /clock twice
+            # already has): every clock message is looked at, and the robot does not take
+            # each /clock twice
             self._next_tick = None
             self._jump = self.get_clock().create_jump_callback(
                 JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None,
@@ -138,8 +164,9 @@ class RobotNode(Node):
         else:
             self.timer = self.create_timer(self.period, self._tick)
         self.get_logger().info(
-            f'robot {self.robot_id}: strategy={self.cfg.strategy.strategy} '
-            f'preset={g("preset")} seed={g("seed")} drop_prob={g("drop_prob")}')
+            f'robot {self.robot_id} of {n}: strategy={self.cfg.strategy.strategy} '
+            f'eta={self.cfg.strategy.eta:g} preset={g("preset")} seed={g("seed")} '
+            f'drop_prob={g("drop_prob")} ' + ('lock-step' if self.lockstep else 'free-running'))
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -154,24 +181,69 @@ class RobotNode(Node):
         if msg.robot_id != self.robot_id:
             return self._reject(f'accel chunk for robot {msg.robot_id}')
         t0 = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        ok = self.robot.on_accel(t0, msg.sample_rate_hz, np.asarray(msg.ax),
-                                 np.asarray(msg.ay), np.asarray(msg.az), seq=msg.seq)
-        if not ok:
+        if not self.robot.on_accel(t0, msg.sample_rate_hz, msg.ax, msg.ay, msg.az, seq=msg.seq):
             self.get_logger().warning('rejected a malformed or out-of-order accel chunk',
                                       throttle_duration_sec=5.0)
 
+    def _on_window(self, msg: SampleWindow):
+        if msg.robot_id != self.robot_id:
+            return self._reject(f'sample window for robot {msg.robot_id}')
+        if not self.robot.on_window(int(msg.seq), msg.ax, msg.ay, msg.az, float(msg.energy)):
+            self.get_logger().warning(f'rejected sample window {msg.seq}',
+                                      throttle_duration_sec=5.0)
+        self._try_step()
+
     def _on_tof(self, index: int, msg: Range):
-        if not self.robot.on_tof(index, float(msg.range), float(msg.max_range)):
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if self.lockstep:
+            stamp = self._on_grid(stamp)
+        if not self.robot.on_tof(index, float(msg.range), float(msg.max_range), stamp):
             self.get_logger().warning(f'rejected a malformed ToF range {msg.range}',
                                       throttle_duration_sec=5.0)
+        self._try_step()
 
     def _on_opinion(self, msg: Opinion):
         before = self.robot.counters.malformed_inputs
-        self.robot.on_opinion(int(msg.sender_id), int(msg.seq), int(msg.value), self.now_s())
+        stamp = msg.stamp.sec + msg.stamp.nanosec * 1e-9
+        if self.lockstep:
+            stamp = self._on_grid(stamp)
+        self.robot.on_opinion(int(msg.sender_id), int(msg.seq), int(msg.value), stamp)
         if self.robot.counters.malformed_inputs != before:
             self.get_logger().warning(
                 f'rejected a malformed opinion (sender {msg.sender_id}, seq {msg.seq}, '
                 f'value {msg.value})', throttle_duration_sec=5.0)
+        self._try_step()
+
+    def _on_grid(self, t: float) -> float:
+        """A lock-step stamp as the batch engine's time of its step: k dt exactly."""
+        return round(t / self.period) * self.period
+
+    # lock-step ------------------------------------------------------------------------------
+
+    def _on_sync(self, msg: StepSync):
+        now = self._on_grid(msg.stamp.sec + msg.stamp.nanosec * 1e-9)
+        if self.robot.last_step is not None and now <= self.robot.last_step + 1e-9:
+            return self._reject(f'a StepSync for t={now} s, not after the last step')
+        self._sync = (now, {i + 1: int(q) for i, q in enumerate(msg.opinions_sent)})
+        self._try_step()
+
+    def _try_step(self):
+        if self._sync is None:
+            return
+        now, sent = self._sync
+        if not self.robot.ready(now, sent):
+            return
+        self._sync = None
+        res = self._step(now, self.period)
+        ack = StepAck()
+        ack.stamp = to_time(now)
+        ack.robot_id = self.robot_id
+        ack.v, ack.omega = res.v, res.omega
+        ack.opinions_sent = self.robot.counters.msgs_sent
+        ack.windows_requested = self.robot.windows_requested
+        self.ack_pub.publish(ack)
+
+    # free-running ---------------------------------------------------------------------------
 
     def _on_time_jump(self, jump):
         if jump.clock_change != ClockChange.ROS_TIME_NO_CHANGE:
@@ -179,11 +251,9 @@ class RobotNode(Node):
         self._on_clock(self.now_s())
 
     def _on_clock(self, now: float):
-        """A new sim time ``now``: tick when a control period is due."""
-        if self._next_tick is None:  # the first clock seen: t = 0 starts the count, later
-            self._next_tick = now + self.period if now <= 0.0 else now  # times tick at once
-            if now <= 0.0:
-                return
+        """A new sim time ``now``: tick when a control period is due (t = 0 included)."""
+        if self._next_tick is None:
+            self._next_tick = now
         if now + 1e-6 < self._next_tick:
             return
         missed = int((now + 1e-6 - self._next_tick) // self.period)
@@ -199,14 +269,25 @@ class RobotNode(Node):
         else:
             dt = min(now - self._last_tick, MAX_DT_S)
         self._last_tick = now
+        self._step(now, dt)
+
+    # one step -------------------------------------------------------------------------------
+
+    def _step(self, now: float, dt: float):
         res = self.robot.step(now, dt)
         cmd = Twist()
         cmd.linear.x = res.v
         cmd.angular.z = res.omega
         self.cmd_pub.publish(cmd)
+        if res.sample_request is not None:
+            req = SampleRequest()
+            req.stamp = to_time(now)
+            req.robot_id = self.robot_id
+            req.seq = res.sample_request.seq
+            self.request_pub.publish(req)
         if res.opinion is not None:
             op = Opinion()
-            op.stamp = self.get_clock().now().to_msg()
+            op.stamp = to_time(now)
             op.sender_id = self.robot_id
             op.seq = res.opinion.seq
             op.value = res.opinion.value
@@ -216,6 +297,7 @@ class RobotNode(Node):
             self.get_logger().info(f'decision {old} -> {new} at t={t:.2f} s')
         if res.state_changed or now - self._last_state >= self.state_period:
             self.publish_state(now)
+        return res
 
     def publish_state(self, now: float):
         s = self.robot.snapshot()

@@ -2,17 +2,26 @@
 
 Steps the World of one trial at a fixed physics step ``dt`` and publishes /clock, so every node
 runs on sim time. Free-running, it keeps ``rtf`` (real-time factor) when the machine allows and
-reports the factor it achieves; in lock-step it advances only when every robot has answered the
-previous step with a wheel command (each robot publishes one cmd_vel per control period; set
-the robots' control_period_s to this node's dt). Before the first step it waits until every
-robot and listener is matched on its topics (up to ``wait_for_robots_s``, see there).
+reports the factor it achieves. In lock-step (docs/live-trial.md, "Lock-step") a step at t is:
+the step's ToF (and poses, camera frame), the sample windows asked for in the last step, /clock
+t, then StepSync t with every robot's opinion count; the robots step and answer with a StepAck
+(their command, opinions and windows so far); once every robot has answered, and every window
+they asked for has come in, the bodies are driven to t + dt. A step waits for every robot
+however long it takes (a warning names the late robots every ``lockstep_timeout_s``), unless
+``lockstep_skip_late`` lets it go on with their last command. The robots' control_period_s must
+be this node's dt. Before the first step it waits until every robot and listener is matched on
+its topics (up to ``wait_for_robots_s``, see there).
+
+Sensing: a robot that starts a sampling pause asks for its window (SampleRequest); the sim
+makes it at the robot's pose after the next physics step with the World's sensor model and the
+robot's own sensor stream (``LiveSim.window``: the batch engine's draws) and publishes it.
 
 Publications:
     /clock (rosgraph_msgs/Clock, best-effort, depth 1 as rclcpp's ClockQoS): sim time, one
         message per step.
     /arena (swarm_msgs/Arena, transient-local): the tile map, f*, seed; latched.
-    /robot_<i>/accel (swarm_msgs/AccelChunk, best-effort, depth 100): raw IMU samples at
-        350 Hz, m/s^2, in chunks of accel_chunk_s.
+    /robot_<i>/sample (swarm_msgs/SampleWindow, reliable): the window a robot asked for.
+    /sim/step (swarm_msgs/StepSync, reliable): lock-step only, one per step.
     /robot_<i>/tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS): ToF at 0, +25,
         -25 deg, m; max_range 1 m (a reading beyond it means nothing seen); every tof_period_s.
     /robot_<i>/pose_gt (geometry_msgs/PoseStamped) and /sim/poses (geometry_msgs/PoseArray,
@@ -32,24 +41,29 @@ Publications:
         pose_period_s, every frame stamp is also a pose_gt stamp.
 Subscriptions:
     /robot_<i>/cmd_vel (geometry_msgs/Twist, best-effort, depth 1): linear.x m/s, angular.z
-        rad/s; held until the next one.
+        rad/s; held until the next one (free-running).
+    /robot_<i>/sample_request (swarm_msgs/SampleRequest, reliable).
+    /lockstep/ack (swarm_msgs/StepAck, reliable): lock-step only; carries the command.
 Parameters (read-only):
     n_robots (int, 1..100, default 5); seed (int, default 0): trial 0 of this seed, as the batch
         engine's; fill (double, [0, 1], default 0.48); world_file (string, default ''): a
-        world.txt pattern instead of a random one; sensor (string, 'ideal' | 'accelerometer',
-        default 'ideal'): the accelerometer stream (swarm_sim.core.live); dt (double, default
-        0.05): physics step, s; rtf (double, default 20.0): target real-time factor;
-        lockstep (bool, default false); accel_chunk_s (double, default 0.1); tof_period_s
-        (double, default 0.05); pose_period_s (double, default 0.1); wait_for_robots_s (double,
-        default 20.0): wall s to wait, before the first step, until every robot's cmd_vel,
-        accel and ToF topics have matched this node's subscription / publishers, every
+        world.txt pattern instead of a random one; sensor (string, 'ideal' | 'gamma' |
+        'accelerometer', default 'ideal'): the sensor model of the windows
+        (swarm_sim.core.sensors); dt (double, default 0.05): physics step, s; rtf (double,
+        default 20.0): target real-time factor; lockstep (bool, default false); tof_period_s
+        (double, default 0.05; every step in lock-step); pose_period_s (double, default 0.1);
+        wait_for_robots_s (double, default 20.0): wall s to wait, before the first step, until
+        every robot's cmd_vel, sample request and ToF topics have matched this node's
+        subscription / publishers, every
         /robot_<i>/state has 1 + extra_subscribers subscribers, /swarm/broadcast n_robots +
         extra_subscribers, and /clock has matched n_robots + 1 + extra_subscribers readers
         (robots, monitor, the others); extra_subscribers (int, default 0):
         listeners besides the robots and the monitor (1 when a recorder runs);
-        lockstep_timeout_s (double, default 2.0): wall s to wait for a robot in
-        lock-step before stepping without it; t_stop (double, default 0 = never): stop stepping
-        at this sim time.
+        lockstep_timeout_s (double, default 2.0): lock-step: wall s after which a warning names
+        the robots a step still waits for (repeated every as long); lockstep_skip_late (bool,
+        default false): lock-step: after lockstep_timeout_s go on without the late robots (with
+        their last command; counted as late steps; the trial is then no longer exact); t_stop
+        (double, default 0 = never): stop stepping at this sim time.
     camera (bool, default false): render and publish the overhead camera. The camera
         parameters below are declared only with camera:=true (swarm_tracker is imported only
         then, so a sim without a camera pays nothing for it); their defaults are
@@ -84,11 +98,12 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, Range
 
-from swarm_msgs.msg import AccelChunk, Arena
+from swarm_msgs.msg import Arena, SampleRequest, SampleWindow, StepAck, StepSync
 from swarm_robot import qos
 from swarm_robot.core import rng
 from swarm_robot.node_utils import plain, run_node, to_time
-from swarm_sim.core.live import ACCEL_MODELS, LiveSim
+from swarm_sim.core.live import LiveSim
+from swarm_sim.core.sensors import SENSOR_MODELS
 from swarm_sim.core.world import WorldConfig
 
 TOF_NAMES = ('center', 'left', 'right')
@@ -112,13 +127,11 @@ class SimNode(Node):
             ('seed', 0, P.PARAMETER_INTEGER, 'trial seed', 0, 2**62),
             ('fill', 0.48, P.PARAMETER_DOUBLE, 'fraction of vibrating tiles', 0.0, 1.0),
             ('world_file', '', P.PARAMETER_STRING, 'world.txt pattern file', None, None),
-            ('sensor', 'ideal', P.PARAMETER_STRING, 'accelerometer stream: '
-             + ', '.join(ACCEL_MODELS), None, None),
+            ('sensor', 'ideal', P.PARAMETER_STRING, 'sensor model of the sample windows: '
+             + ', '.join(SENSOR_MODELS), None, None),
             ('dt', 0.05, P.PARAMETER_DOUBLE, 'physics step, s', 0.001, 0.2),
             ('rtf', 20.0, P.PARAMETER_DOUBLE, 'target real-time factor', 0.01, 10000.0),
             ('lockstep', False, P.PARAMETER_BOOL, 'wait for every robot each step', None, None),
-            ('accel_chunk_s', 0.1, P.PARAMETER_DOUBLE, 'accelerometer chunk period, s',
-             0.001, 10.0),
             ('tof_period_s', 0.05, P.PARAMETER_DOUBLE, 'ToF period, s', 0.001, 10.0),
             ('pose_period_s', 0.1, P.PARAMETER_DOUBLE, 'ground-truth pose period, s',
              0.001, 10.0),
@@ -127,7 +140,9 @@ class SimNode(Node):
             ('extra_subscribers', 0, P.PARAMETER_INTEGER,
              'subscribers besides robots and monitor to wait for (1: a recorder)', 0, 100),
             ('lockstep_timeout_s', 2.0, P.PARAMETER_DOUBLE,
-             'lock-step: wall s to wait for a robot', 0.01, 3600.0),
+             'lock-step: wall s after which the late robots are named', 0.01, 3600.0),
+            ('lockstep_skip_late', False, P.PARAMETER_BOOL,
+             'lock-step: after the timeout, step on without the late robots', None, None),
             ('t_stop', 0.0, P.PARAMETER_DOUBLE, 'stop at this sim time (0 = never), s',
              0.0, 1e9),
         ]
@@ -135,10 +150,13 @@ class SimNode(Node):
             self.declare_parameter(name, default, plain(name, ptype, desc, lo, hi))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
         self.n = int(g('n_robots'))
-        cfg = WorldConfig(n_robots=self.n, fill=float(g('fill')),
+        if g('sensor') not in SENSOR_MODELS:
+            raise ValueError(f"sensor={g('sensor')!r} is not allowed: must be one of "
+                             + ', '.join(SENSOR_MODELS))
+        cfg = WorldConfig(n_robots=self.n, fill=float(g('fill')), sensor=g('sensor'),
                           pattern_file=g('world_file') or None, dt=float(g('dt')))
-        self.sim = LiveSim(cfg, accel_model=g('sensor'), accel_chunk_s=g('accel_chunk_s'),
-                           tof_period_s=g('tof_period_s'), pose_period_s=g('pose_period_s'))
+        self.sim = LiveSim(cfg, accel_model=None, tof_period_s=g('tof_period_s'),
+                           pose_period_s=g('pose_period_s'))
         self.seed = int(g('seed'))
         self.sim.reset(self.seed)
         self.dt = cfg.dt
@@ -147,6 +165,7 @@ class SimNode(Node):
         self.wait_for_robots_s = float(g('wait_for_robots_s'))
         self.extra_subscribers = int(g('extra_subscribers'))
         self.lockstep_timeout_s = float(g('lockstep_timeout_s'))
+        self.lockstep_skip_late = bool(g('lockstep_skip_late'))
         self.t_stop = float(g('t_stop'))
         self.declare_parameter('camera', False, plain(
             'camera', P.PARAMETER_BOOL, 'render and publish the overhead camera'))
@@ -156,24 +175,38 @@ class SimNode(Node):
             self._setup_camera()
 
         self.cmd = np.zeros((self.n, 2))
-        self.answered = np.zeros(self.n, dtype=bool)  # a command came since the last step
+        self.answered = np.zeros(self.n, dtype=bool)  # lock-step: acked the current step
+        self.sent = np.zeros(self.n, dtype=np.int64)   # opinions each robot broadcast so far
+        self.wanted = np.zeros(self.n, dtype=np.int64)   # windows each robot asked for (acks)
+        self.asked = np.zeros(self.n, dtype=np.int64)    # highest window request received
+        self._requests: list = []                        # (robot index, seq) to serve
         self.malformed = 0
         self.late_steps = 0
         self.steps = 0
-        self.chunk_seq = 0
+        self.windows = 0
+        self._warned_wall = 0.0
 
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
         self.arena_pub = self.create_publisher(Arena, '/arena', qos.LATCHED)
         self.poses_pub = self.create_publisher(PoseArray, '/sim/poses', 10)
-        self.accel_pub, self.tof_pub, self.pose_pub, self.cmd_sub = [], [], [], []
+        self.sample_pub, self.tof_pub, self.pose_pub, self.cmd_sub = [], [], [], []
+        self.request_sub = []
         for i in range(1, self.n + 1):
             ns = f'/robot_{i}'
-            self.accel_pub.append(self.create_publisher(AccelChunk, f'{ns}/accel', qos.ACCEL))
+            self.sample_pub.append(self.create_publisher(SampleWindow, f'{ns}/sample',
+                                                         qos.STATE))
+            self.request_sub.append(self.create_subscription(
+                SampleRequest, f'{ns}/sample_request',
+                lambda m, k=i - 1: self._on_request(k, m), qos.STATE))
             self.tof_pub.append([self.create_publisher(Range, f'{ns}/tof/{name}', qos.SENSOR)
                                  for name in TOF_NAMES])
             self.pose_pub.append(self.create_publisher(PoseStamped, f'{ns}/pose_gt', 10))
             self.cmd_sub.append(self.create_subscription(
                 Twist, f'{ns}/cmd_vel', lambda m, k=i - 1: self._on_cmd(k, m), qos.COMMAND))
+        if self.lockstep:
+            self.step_pub = self.create_publisher(StepSync, '/sim/step', qos.STATE)
+            self.ack_sub = self.create_subscription(StepAck, '/lockstep/ack', self._on_ack,
+                                                    qos.STATE)
         self._publish_arena()
         self._ranges = self._make_ranges()
         self._wall_start = None
@@ -272,13 +305,41 @@ class SimNode(Node):
             self.get_logger().warning(f'rejected a non-finite cmd_vel of robot {k + 1}',
                                       throttle_duration_sec=5.0)
             return
+        if not self.lockstep:
+            self.cmd[k] = (v, om)
+
+    def _on_request(self, k: int, msg: SampleRequest):
+        if msg.robot_id != k + 1 or msg.seq != self.asked[k] + 1:
+            self.malformed += 1
+            self.get_logger().warning(
+                f"rejected sample request {msg.seq} of robot {msg.robot_id} on robot {k + 1}'s "
+                f'topic (expected {self.asked[k] + 1})', throttle_duration_sec=5.0)
+            return
+        self.asked[k] = msg.seq
+        self._requests.append((k, int(msg.seq)))
+        if self.lockstep:
+            self._tick()
+
+    def _on_ack(self, msg: StepAck):
+        k = int(msg.robot_id) - 1
+        t = msg.stamp.sec + msg.stamp.nanosec * 1e-9
+        v, om = float(msg.v), float(msg.omega)
+        if not (0 <= k < self.n) or abs(t - self.sim.time) > 0.25 * self.dt or not (
+                math.isfinite(v) and math.isfinite(om)):
+            self.malformed += 1
+            self.get_logger().warning(
+                f'rejected a StepAck of robot {msg.robot_id} for t={t:.3f} s (the step is at '
+                f't={self.sim.time:.3f} s)', throttle_duration_sec=5.0)
+            return
         self.cmd[k] = (v, om)
+        self.sent[k] = msg.opinions_sent
+        self.wanted[k] = msg.windows_requested
         self.answered[k] = True
-        if self.lockstep and self._wall_start is not None:
+        if self._wall_start is not None:
             self._tick()  # steps once every robot has answered
 
     def _all_answered(self) -> bool:
-        return bool(self.answered.all())
+        return bool(self.answered.all() and (self.asked >= self.wanted).all())
 
     def _robots_ready(self) -> bool:
         """Every robot is up, and every listener that must not miss its first messages (the
@@ -288,11 +349,15 @@ class SimNode(Node):
         # this node's own topics by their DDS matches (a best-effort message sent before its
         # reader matched is lost, and the graph shows a reader before it matches), the others
         # by the graph
-        return (all(self.cmd_sub[k].get_publisher_count() > 0
-                    and self.accel_pub[k].get_subscription_count() > 0
-                    and all(p.get_subscription_count() > 0 for p in self.tof_pub[k])
-                    and self.count_subscribers(f'/robot_{k + 1}/state') >= 1 + extra
-                    for k in range(self.n))
+        lock = (not self.lockstep
+                or (self.ack_sub.get_publisher_count() >= self.n
+                    and self.step_pub.get_subscription_count() >= self.n))
+        return (lock and all(self.cmd_sub[k].get_publisher_count() > 0
+                             and self.request_sub[k].get_publisher_count() > 0
+                             and self.sample_pub[k].get_subscription_count() > 0
+                             and all(p.get_subscription_count() > 0 for p in self.tof_pub[k])
+                             and self.count_subscribers(f'/robot_{k + 1}/state') >= 1 + extra
+                             for k in range(self.n))
                 and self.count_subscribers('/swarm/broadcast') >= self.n + extra
                 and self.clock_pub.get_subscription_count() >= self.n + 1 + extra)
 
@@ -318,22 +383,29 @@ class SimNode(Node):
                     f'clock started after waiting {self.wait_for_robots_s} s, without every '
                     'robot or listener ready')
             self._wall_start = now
-            self.answered[:] = True  # nothing to answer before the first step
-            self._publish_clock()
+            self._step_wall = now
+            self._publish_step(self.sim.time, tof=True, poses=True)
             return
         if self._at_stop():
             return
         if self.lockstep:
             if self._all_answered():
                 self._do_step()
-            elif now - self._step_wall > self.lockstep_timeout_s:
-                self.late_steps += 1
-                late = (np.flatnonzero(~self.answered) + 1).tolist()
-                self.get_logger().warning(
-                    f'lock-step: no command from robot(s) {late} for the step at '
-                    f't={self.sim.time:.2f} s after {self.lockstep_timeout_s} s: stepping on '
-                    f'with their last one ({self.late_steps} such steps)')
-                self._do_step()
+            elif now - self._step_wall > self.lockstep_timeout_s * (1 + self._warned_wall):
+                self._warned_wall += 1
+                late = (np.flatnonzero(~self.answered | (self.asked < self.wanted))
+                        + 1).tolist()
+                if self.lockstep_skip_late:
+                    self.late_steps += 1
+                    self.get_logger().warning(
+                        f'lock-step: no answer from robot(s) {late} for the step at '
+                        f't={self.sim.time:.2f} s after {self.lockstep_timeout_s} s: stepping '
+                        f'on with their last command ({self.late_steps} such steps)')
+                    self._do_step()
+                else:
+                    self.get_logger().warning(
+                        f'lock-step: the step at t={self.sim.time:.2f} s has waited '
+                        f'{now - self._step_wall:.1f} s for robot(s) {late}')
             return
         due = int((now - self._wall_start) * self.rtf / self.dt) - self.steps
         for _ in range(min(due, 10)):
@@ -351,36 +423,47 @@ class SimNode(Node):
     def _do_step(self):
         out = self.sim.step(self.cmd)
         self.steps += 1
-        self.answered[:] = False
-        self._step_wall = time.monotonic()
-        stamp = to_time(out.time)
-        # the step's sensor data first, its clock last: a robot that wakes for the clock finds
-        # this step's ToF and samples already queued, so it decides on what the robot senses at
-        # t (as in the batch engine, which senses and decides within one step), in one wake-up
-        if out.accel is not None:
-            self._publish_accel(out.accel)
-        if out.tof_due:
-            self._publish_tof(stamp)
-        if out.poses_due:
-            self._publish_poses(stamp)
-        if self.camera is not None and self.camera.due(out.time):
-            self._publish_frame(out.time, stamp)
-        self._publish_clock()
+        self._publish_step(out.time, out.tof_due or self.lockstep, out.poses_due)
 
-    def _publish_accel(self, a):
-        self.chunk_seq += 1
-        t0 = to_time(a.t0)
-        for i in range(self.n):
-            msg = AccelChunk()
-            msg.header.stamp = t0
-            msg.header.frame_id = f'robot_{i + 1}/imu'
-            msg.robot_id = i + 1
-            msg.seq = self.chunk_seq
-            msg.sample_rate_hz = float(a.rate_hz)
-            msg.ax = a.ax[i].astype(np.float32)
-            msg.ay = a.ay[i].astype(np.float32)
-            msg.az = a.az[i].astype(np.float32)
-            self.accel_pub[i].publish(msg)
+    def _publish_step(self, t: float, tof: bool, poses: bool):
+        """The data of the step at ``t``, its clock last (and in lock-step its StepSync): a
+        robot that wakes for the step finds its ToF and windows already queued."""
+        self.answered[:] = False
+        self._warned_wall = 0.0
+        self._step_wall = time.monotonic()
+        stamp = to_time(t)
+        self._serve_requests(stamp)
+        if tof:
+            self._publish_tof(stamp)
+        if poses:
+            self._publish_poses(stamp)
+        if self.camera is not None and self.camera.due(t):
+            self._publish_frame(t, stamp)
+        self._publish_clock()
+        if self.lockstep:
+            sync = StepSync()
+            sync.stamp = stamp
+            sync.opinions_sent = [int(x) for x in self.sent]
+            self.step_pub.publish(sync)
+
+    def _serve_requests(self, stamp):
+        """The windows asked for, made at the robots' poses now."""
+        requests, self._requests = self._requests, []
+        rate = float(self.sim.sensing.rate_hz)
+        for k, seq in requests:
+            w = self.sim.window(k)
+            msg = SampleWindow()
+            msg.header.stamp = stamp
+            msg.header.frame_id = f'robot_{k + 1}/imu'
+            msg.robot_id = k + 1
+            msg.seq = seq
+            msg.sample_rate_hz = rate
+            msg.ax = w.ax[0]
+            msg.ay = w.ay[0]
+            msg.az = w.az[0]
+            msg.energy = float(w.energy[0])
+            self.sample_pub[k].publish(msg)
+            self.windows += 1
 
     def _publish_tof(self, stamp):
         # the step's own observation: its ToF was computed with the poses (one cast a step)
@@ -436,7 +519,7 @@ def _report(node: SimNode):
     node.get_logger().info(
         f'stopped at t={node.sim.time:.2f} s after {node.steps} steps, achieved rtf '
         f'{node.achieved_rtf():.1f}, late lock-step steps {node.late_steps}, '
-        f'malformed commands {node.malformed}'
+        f'windows {node.windows}, malformed inputs {node.malformed}'
         + (f', camera frames {node.camera.frames} '
            f'({1e3 * node.camera_render_s / max(1, node.camera.frames):.1f} ms wall each to '
            'render and publish)' if node.camera is not None else ''))

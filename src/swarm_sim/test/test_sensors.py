@@ -186,8 +186,17 @@ def test_observe_energy_is_core_filter_of_raw_window():
     assert ax.shape == (2, 175)
     obs, e = make_sensor('accelerometer', params=p, sensing=sensing).observe(
         xy, hd, WORLD, None, Streams.from_seed(2, 2), [0, 1])
-    np.testing.assert_array_equal(e, rms_energy(magnitude(ax, ay, az), sensing))
+    # the IMU's float32 samples, through the robot's own detector
+    f4 = np.float32
+    np.testing.assert_array_equal(
+        e, rms_energy(magnitude(ax.astype(f4), ay.astype(f4), az.astype(f4)), sensing))
+    np.testing.assert_allclose(e, rms_energy(magnitude(ax, ay, az), sensing), rtol=1e-5)
     np.testing.assert_array_equal(obs, (e > sensing.theta_e).astype(np.int8))
+    # the robot's threshold, not the model's
+    obs_hi, e_hi = make_sensor('accelerometer', params=p, sensing=sensing).observe(
+        xy, hd, WORLD, None, Streams.from_seed(2, 2), [0, 1], theta_e=1e3)
+    np.testing.assert_array_equal(e_hi, e)
+    assert obs_hi.tolist() == [0, 0]
 
 
 def test_fitted_model_separates_and_is_ambiguous_at_edges():

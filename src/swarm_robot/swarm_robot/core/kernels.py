@@ -521,3 +521,147 @@ def queue_pop_rows(rows, depth, q, got_out, values_out):
         g, v = queue_pop(rows[j], depth, q)
         got_out[j] = g
         values_out[j] = v
+
+
+# -- the broadcast's link model -------------------------------------------------------------
+# One uniform per offered copy decides a directed link's fate (swarm_sim.core.radio documents
+# the model). The batch engine draws it from the sender's radio stream when the message is
+# sent; a live robot draws the same uniform from the same stream (which it rebuilds from the
+# seed) when the copy reaches it: ``LinkReplay`` in ``robot.py``.
+
+(R_DROP, R_RANGE, R_BURSTY, R_PI_B, R_KAPPA, R_LOSS_BAD, R_DUP, R_IDEAL) = range(8)
+N_RADIO = 8
+
+
+def radio_vector(p) -> np.ndarray:
+    """``rp`` of a radio parameter set (``swarm_sim.core.radio.RadioParams`` or any object
+    with its fields: drop_prob, range_m, bursty, ge_mean_good_s, ge_mean_bad_s, ge_loss_bad,
+    dup_prob, ideal)."""
+    rp = np.zeros(N_RADIO)
+    rp[R_DROP] = p.drop_prob
+    rp[R_RANGE] = p.range_m
+    if p.bursty:
+        lam = 1.0 / p.ge_mean_good_s
+        mu = 1.0 / p.ge_mean_bad_s
+        kappa = lam + mu
+        rp[R_BURSTY] = 1.0
+        rp[R_PI_B] = lam / kappa
+        rp[R_KAPPA] = kappa
+    rp[R_LOSS_BAD] = p.ge_loss_bad
+    rp[R_DUP] = p.dup_prob
+    rp[R_IDEAL] = float(p.ideal)
+    return rp
+
+
+@kernel(inline=True)
+def _safe_div(a, b):
+    return a / b if b > 0.0 else 0.0
+
+
+@kernel(inline=True)
+def radio_link(u, prev_bad, t_prev, now, rp):
+    """One offered copy on a link, from one uniform: ``(arrived, u_left, bad)``; ``u_left`` is
+    the uniform rescaled for the duplicate draw (arrived copies only). Range is the caller's."""
+    q = rp[R_DROP]
+    bad = False
+    if rp[R_BURSTY] != 0.0:
+        pi_b = rp[R_PI_B]
+        decay = math.exp(-rp[R_KAPPA] * (now - t_prev))
+        if prev_bad:
+            p_b = pi_b + (1.0 - pi_b) * decay
+        else:
+            p_b = pi_b * (1.0 - decay)
+        bad = u < p_b
+        if bad:
+            u = _safe_div(u, p_b)
+            q = rp[R_LOSS_BAD]
+        else:
+            u = _safe_div(u - p_b, 1.0 - p_b)
+    ok = u >= q
+    return ok, _safe_div(u - q, 1.0 - q), bad
+
+
+@kernel
+def link_rows(u, prev_bad, t_prev, now, rp, ok_out, dup_out, bad_out):
+    """``radio_link`` for each copy (arrays of equal length); ``dup_out``: the arrived copy is
+    also duplicated."""
+    for j in range(u.shape[0]):
+        ok, u2, bad = radio_link(u[j], prev_bad[j], t_prev[j], now[j], rp)
+        ok_out[j] = ok
+        dup_out[j] = ok and u2 < rp[R_DUP]
+        bad_out[j] = bad
+
+
+# -- one robot step (Algorithm 1's order) ---------------------------------------------------
+
+@kernel(inline=True)
+def step_row(i, now, dt, tofmin, sensed, obs, inbox, n_in, P, ws, bs, tb, q, buf, pos, chg):
+    """One control step of row ``i`` at time ``now``: the robot's whole algorithm, once.
+
+    The order is Algorithm 1's (docs/algorithm.md, "One step"):
+
+    1. sense: ``sensed`` says a sample window ended and ``obs`` (0/1) is its observation;
+    2. observe: Beta update, belief p, O_count (``observe_row``); decide (the rule);
+    3. broadcast: the message of the strategy (one uniform from the walk stream, drawn
+       whatever the strategy): returned, or -1 when nothing is sent;
+    4. receive: the ``n_in`` messages ``inbox[:n_in]`` that reached the robot since its last
+       step, in sender order: policy ``all`` integrates them all, ``fifo3`` queues them and
+       reads one (per own sample or per step, ``read_per``); with
+       ``decide_on_own_sample_only`` false the belief and decision follow at once;
+    5. walk: ``walk_row`` on the smallest ToF range ``tofmin`` (mm) -> the command held until
+       the next step (at most one uniform).
+
+    Decision changes are written to ``chg`` (rows old, new; at most 2 a step); returns
+    ``(v, omega, sample_start, window_done, msg, n_changes)``. ``window_done``: the pause of a
+    sample ends with this step, so its window is complete at the next step (which senses).
+    """
+    nch = 0
+    d_f = bs[7]
+    msg = -1
+    if sensed:
+        old = d_f[i]
+        if observe_row(i, obs, now, P, bs, tb):
+            chg[nch, 0] = old
+            chg[nch, 1] = d_f[i]
+            nch += 1
+        msg = message_row(i, obs, _draw(buf, pos, i), P, bs)
+    if P[P_POLICY] != 0.0:
+        depth = np.int64(P[P_DEPTH])
+        for j in range(n_in):
+            queue_push(i, inbox[j], depth, q)
+        if (sensed and P[P_READ_PER] == 0.0) or P[P_READ_PER] != 0.0:
+            got, val = queue_pop(i, depth, q)
+            if got:
+                old = d_f[i]
+                if integrate_row(i, np.int64(val), 1, now, P, bs, tb):
+                    chg[nch, 0] = old
+                    chg[nch, 1] = d_f[i]
+                    nch += 1
+    elif n_in > 0:
+        ones = 0
+        for j in range(n_in):
+            ones += inbox[j]
+        old = d_f[i]
+        if integrate_row(i, ones, n_in, now, P, bs, tb):
+            chg[nch, 0] = old
+            chg[nch, 1] = d_f[i]
+            nch += 1
+    v, w, start, done = walk_row(i, dt, tofmin, P, ws, buf, pos)
+    return v, w, start, done, msg, nch
+
+
+@kernel
+def step_rows(rows, now, dt, tofmin, sensed, obs, inbox, n_in, P, ws, bs, tb, q, buf, pos,
+              out_f, out_i, chg):
+    """``step_row`` for each row of ``rows`` (one robot in a node; the batch's trial loop calls
+    ``step_row`` itself). Per row j: ``out_f[j] = (v, omega)``, ``out_i[j] = (sample_start,
+    window_done, msg, n_changes)``, changes in ``chg[j]``; ``inbox[j, :n_in[j]]``."""
+    for j in range(rows.shape[0]):
+        v, w, s, d, m, nc = step_row(rows[j], now, dt, tofmin[j], sensed[j], np.int64(obs[j]),
+                                     inbox[j], n_in[j], P, ws, bs, tb, q, buf, pos, chg[j])
+        out_f[j, 0] = v
+        out_f[j, 1] = w
+        out_i[j, 0] = s
+        out_i[j, 1] = d
+        out_i[j, 2] = m
+        out_i[j, 3] = nc

@@ -1,12 +1,27 @@
-"""One robot, event-driven: the core functions wired for a single robot that lives in time.
+"""One robot, event-driven: the robot's compiled step wired for a robot that lives in time.
 
 ``robot_node`` is a thin ROS shell around ``Robot``: each callback hands its message's numbers
-to a method here, and ``step`` runs one control period. Nothing here knows about ROS. The
-algorithm itself is in brain / walk / receive / vibration, which the batch engine drives over
-trials x robots; this class only adds what a robot receiving asynchronous sensor streams
-needs: the latest ToF ranges, a buffer of timestamped accelerometer magnitudes from which each
-sample window is cut once it has fully arrived, the duplicate filter and the drop model of the
-swarm broadcast, and the counters a RobotState reports.
+to a method here, and ``step`` runs one control step. Nothing here knows about ROS. The step
+itself is ``kernels.step_row`` (sense, observe, decide, broadcast, receive, walk), the very
+function the batch engine's trial loop calls for every robot of every trial; this class only
+gathers its inputs from asynchronous messages and hands its outputs back:
+
+- ToF: the latest range of each sensor, with its stamp.
+- Sensing: the sample window of each pause. In ``request`` mode (the sim) the robot asks for
+  it when a pause starts (``StepResult.sample_request``) and gets it as one message
+  (``on_window``: raw samples, or the energy where the sensor model draws it directly); in
+  ``stream`` mode (the radio bridge, real robots) it cuts the window from the accelerometer
+  stream it buffers (``on_accel``). The window's energy (``sensors.window_energy``'s rule:
+  high-pass + RMS of the float32 samples) is thresholded at ``theta_e``. A window whose
+  samples are not in yet is waited for (``window_wait_s``; then the sample counts as missed).
+- Messages: every opinion heard goes through the duplicate filter, then waits in the inbox;
+  a step takes the opinions stamped before it, in sender order, and puts each through the
+  broadcast's link model (``LinkReplay``: the uniform that decides the copy's fate is the one
+  the batch engine draws from the sender's radio stream, rebuilt here from the seed).
+
+``ready(now, expected)`` says whether every input of the step at ``now`` is in (used by a
+lock-step trial, where a step waits for its inputs, so a live robot steps exactly as its batch
+twin does).
 """
 
 from __future__ import annotations
@@ -17,15 +32,17 @@ import math
 
 import numpy as np
 
-from . import brain
+from . import brain, kernels, rng
 from .params import RobotConfig
 from .receive import RxQueue, SeqFilter
-from .rng import Streams
-from .vibration import magnitude, observation, rms_energy
-from .walk import walk_step, WalkState
+from .rng import child_seed, Streams
+from .vibration import magnitude, rms_energy
+from .walk import WalkState
 
 KIND_OBSERVATION, KIND_DECISION, KIND_SOFT = 0, 1, 2
 MAX_SENDERS = 65536
+SAMPLE_SOURCES = ('request', 'stream')
+_EPS = 1e-9
 
 
 @dataclass
@@ -39,12 +56,21 @@ class Outgoing:
 
 
 @dataclass
+class SampleRequest:
+    """Ask the sensor for the window of the pause that starts now (request mode)."""
+
+    seq: int
+    stamp: float
+
+
+@dataclass
 class StepResult:
     """What one control step asks the node to publish."""
 
     v: float
     omega: float
     opinion: Outgoing | None = None
+    sample_request: SampleRequest | None = None
     state_changed: bool = False
     decision_changes: list = field(default_factory=list)  # (time, old, new)
     energy: float = math.nan
@@ -63,77 +89,192 @@ class Counters:
     samples_missed: int = 0
 
 
-class Robot:
-    """A single robot: belief and decision, walk controller, sensing and messaging.
+@dataclass(frozen=True)
+class LinkParams:
+    """The broadcast's link model as a robot applies it (``swarm_sim.core.radio``'s fields,
+    without the range limit, which needs the sender's position)."""
 
-    Args:
-        robot_id: this robot's id (1-based); its own broadcasts are ignored on receipt.
-        cfg: the robot's parameters.
-        walk_streams: one-row Streams of the walk controller.
-        message_streams: one-row Streams of the outgoing messages (soft feedback draws).
-        radio_rng: Generator for the receive-side drop model.
-        drop_prob: probability that a received broadcast is dropped (i.i.d.), [0, 1].
-        accel_history_s: how much accelerometer history to keep, s.
-        window_wait_s: how long after a window ends to wait for its samples, s.
-        min_window_fill: fraction of a window's samples needed for an observation.
+    drop_prob: float = 0.0
+    ge_mean_good_s: float = 30.0
+    ge_mean_bad_s: float = 0.0
+    ge_loss_bad: float = 1.0
+    dup_prob: float = 0.0
+    range_m: float = math.inf
+
+    def __post_init__(self):
+        for name in ('drop_prob', 'ge_loss_bad', 'dup_prob'):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f'{name}={v} is out of range: must be in [0, 1]')
+        if self.range_m != math.inf:
+            raise ValueError(f'range_m={self.range_m} is not allowed for a live robot: a '
+                             "range limit needs the sender's position (batch engine only)")
+
+    @property
+    def bursty(self) -> bool:
+        return self.ge_mean_bad_s > 0.0
+
+    @property
+    def ideal(self) -> bool:
+        return self.drop_prob == 0.0 and not self.bursty and self.dup_prob == 0.0
+
+
+class LinkReplay:
+    """The fate of each copy of a broadcast that reaches robot ``me`` (0-based) of ``n``.
+
+    The batch engine offers sender s's k-th broadcast (seq k) to the other robots in robot
+    order, one uniform each from s's radio stream (``child_seed(seed, 0, RADIO, s)``): the
+    copy for receiver r is decided by uniform (k - 1)(n - 1) + (r if r < s else r - 1) of that
+    stream, through ``kernels.radio_link`` with the link's burst state. This class draws that
+    same uniform, so a live robot loses exactly the copies its batch twin loses.
     """
 
-    def __init__(self, robot_id: int, cfg: RobotConfig, walk_streams: Streams,
-                 message_streams: Streams, radio_rng: np.random.Generator, drop_prob: float = 0.0,
+    def __init__(self, seed: int, me: int, n: int, params: LinkParams):
+        if not 0 <= me < n:
+            raise ValueError(f'robot index {me} is out of range: must be in [0, {n - 1}]')
+        self.seed, self.me, self.n, self.params = int(seed), int(me), int(n), params
+        self.rp = kernels.radio_vector(params)
+        self._gen: dict = {}
+        self._drawn: dict = {}
+        self._bad: dict = {}
+        self._time: dict = {}
+        self._out = (np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.bool_),
+                     np.zeros(1, dtype=np.bool_))
+
+    def fate(self, sender: int, seq: int, stamp: float) -> tuple[bool, bool]:
+        """``(arrived, duplicated)`` of the copy of ``sender``'s (0-based) broadcast ``seq``."""
+        if self.params.ideal:
+            return True, False
+        if not 0 <= sender < self.n or sender == self.me:
+            raise ValueError(f'sender {sender} is not another robot of this trial')
+        if sender not in self._gen:
+            self._gen[sender] = np.random.default_rng(child_seed(self.seed, 0, rng.RADIO,
+                                                                 sender))
+            self._drawn[sender] = 0
+            self._bad[sender] = False
+            self._time[sender] = -math.inf
+        idx = self.me if self.me < sender else self.me - 1
+        j = (int(seq) - 1) * (self.n - 1) + idx
+        skip = j - self._drawn[sender]
+        if skip < 0:
+            raise ValueError(f'copy {seq} of sender {sender} was already decided')
+        u = self._gen[sender].random(skip + 1)[-1]
+        self._drawn[sender] = j + 1
+        ok, dup, bad = self._out
+        kernels.link_rows(np.array([u]), np.array([self._bad[sender]]),
+                          np.array([self._time[sender]]), np.array([float(stamp)]), self.rp,
+                          ok, dup, bad)
+        if self.rp[kernels.R_BURSTY] != 0.0:
+            self._bad[sender] = bool(bad[0])
+            self._time[sender] = float(stamp)
+        return bool(ok[0]), bool(dup[0])
+
+
+class Robot:
+    """A single robot: its compiled step fed from asynchronous inputs.
+
+    Args:
+        robot_id: this robot's id (1-based; robot index ``robot_id - 1`` of the seed layout).
+        cfg: the robot's parameters.
+        seed: the trial seed: the robot draws from the streams its batch twin (robot
+            ``robot_id - 1`` of trial 0 of ``seed``) has.
+        n_robots: robots in the trial (the link model's offsets); senders are ids 1..n_robots.
+        link: the broadcast's link model (default: lossless).
+        sample_source: 'request' (the sim sends each window on request) or 'stream'.
+        accel_history_s: stream mode: how much accelerometer history to keep, s.
+        window_wait_s: how long after a window ends to wait for its samples, s.
+        min_window_fill: stream mode: fraction of a window's samples needed.
+    """
+
+    def __init__(self, robot_id: int, cfg: RobotConfig, seed: int = 0, n_robots: int = 1,
+                 link: LinkParams | None = None, sample_source: str = 'request',
                  accel_history_s: float = 3.0, window_wait_s: float = 0.5,
                  min_window_fill: float = 0.8):
-        if not 0.0 <= drop_prob <= 1.0:
-            raise ValueError(f'drop_prob={drop_prob} is out of range: must be in [0, 1]')
-        for name, st in (('walk_streams', walk_streams), ('message_streams', message_streams)):
-            if st.n != 1:
-                raise ValueError(f'{name} has {st.n} rows: a Robot needs exactly 1')
+        if sample_source not in SAMPLE_SOURCES:
+            raise ValueError(f'sample_source={sample_source!r} is not allowed: must be one of '
+                             f'{", ".join(SAMPLE_SOURCES)}')
+        if not 1 <= robot_id <= n_robots:
+            raise ValueError(f'robot_id={robot_id} is out of range: must be in [1, n_robots='
+                             f'{n_robots}]')
         self.robot_id = int(robot_id)
+        self.n_robots = int(n_robots)
         self.cfg = cfg
-        self.walk_streams = walk_streams
-        self.message_streams = message_streams
-        self.radio_rng = radio_rng
-        self.drop_prob = float(drop_prob)
+        self.seed = int(seed)
+        self.link = LinkReplay(seed, robot_id - 1, n_robots, LinkParams() if link is None
+                               else link)
+        self.sample_source = sample_source
+        self.walk_streams = Streams([np.random.default_rng(
+            child_seed(seed, 0, rng.WALK, robot_id - 1))])
         self.state = brain.BrainState.new(1, cfg.decision)
-        self.walk = WalkState.new(1, walk_streams, cfg.walk)
+        self.walk = WalkState.new(1, self.walk_streams, cfg.walk)
         self.seq_filter = SeqFilter(1, MAX_SENDERS)
-        self.queue = RxQueue(1, cfg.receive.depth) if cfg.receive.policy == 'fifo3' else None
+        self.queue = RxQueue(1, cfg.receive.depth)
         self.counters = Counters()
+        self._P = kernels.pack_config(cfg)
         self.tof_mm = np.full((1, 3), np.inf)
+        self.tof_stamp = np.full(3, -math.inf)
+        self._inbox: list = []            # (stamp, sender, seq, value) waiting for a step
+        self._heard: dict = {}            # sender id -> highest seq heard
+        self._window_due = False          # the last step ended a pause: sense at the next
+        self._due_since: float | None = None
+        self._req_seq = 0                 # windows requested
+        self._windows: dict = {}          # request seq -> energy (request mode)
         self._accel_t: deque = deque()
         self._accel_a: deque = deque()
-        self._accel_end = -math.inf     # time just past the newest buffered sample
+        self._accel_end = -math.inf
         self._accel_history_s = accel_history_s
         self._next_chunk_seq: int | None = None
-        self._window_start: float | None = None
-        self._pending: deque = deque()  # (t0, t1) windows waiting for their samples
         self._window_wait_s = window_wait_s
         self._min_fill = min_window_fill
         self._seq = 0
         self.last_energy = math.nan
+        self.last_step: float | None = None
         self._rows = np.zeros(1, dtype=np.int64)
-        self._change_log: list = []     # decision changes since the last step
+        self._buf_in = np.zeros((1, max(n_robots, 2)), dtype=np.int8)
+        self._out_f = np.zeros((1, 2))
+        self._out_i = np.zeros((1, 4), dtype=np.int64)
+        self._chg = np.zeros((1, 2, 2), dtype=np.int64)
 
     # inputs ---------------------------------------------------------------------------------
 
-    def on_tof(self, index: int, range_m: float, max_range_m: float) -> bool:
-        """A ToF reading of sensor ``index`` (0: 0 deg, 1: +25 deg, 2: -25 deg), m.
-
-        Out of range (beyond ``max_range_m``) reads as nothing seen. Returns False (and counts
-        it) for a malformed reading.
-        """
+    def on_tof(self, index: int, range_m: float, max_range_m: float,
+               stamp: float = -math.inf) -> bool:
+        """A ToF reading of sensor ``index`` (0: 0 deg, 1: +25 deg, 2: -25 deg), m, taken at
+        ``stamp``. Out of range (beyond ``max_range_m``) reads as nothing seen. Returns False
+        (and counts it) for a malformed reading."""
         if index not in (0, 1, 2) or math.isnan(range_m) or range_m < 0:
             self.counters.malformed_inputs += 1
             return False
         self.tof_mm[0, index] = math.inf if range_m > max_range_m else range_m * 1000.0
+        self.tof_stamp[index] = stamp
+        return True
+
+    def on_window(self, seq: int, ax, ay, az, energy: float = math.nan) -> bool:
+        """Request mode: the samples (or the drawn energy) of requested window ``seq``."""
+        if self.sample_source != 'request' or not 1 <= seq <= self._req_seq or (
+                seq in self._windows):
+            self.counters.malformed_inputs += 1
+            return False
+        ax, ay, az = (np.asarray(v, dtype=np.float32) for v in (ax, ay, az))
+        if math.isfinite(energy):
+            e = float(energy)
+        elif ax.shape == ay.shape == az.shape and ax.ndim == 1 and ax.size > 0 and (
+                np.isfinite(ax).all() and np.isfinite(ay).all() and np.isfinite(az).all()):
+            a = magnitude(ax, ay, az)
+            e = float(rms_energy(a[None, :], self.cfg.sensing)[0])
+        else:
+            self.counters.malformed_inputs += 1
+            return False
+        self._windows[seq] = e
         return True
 
     def on_accel(self, t0: float, rate_hz: float, ax, ay, az, seq: int | None = None) -> bool:
-        """A chunk of accelerometer samples, the first at ``t0`` (s), at ``rate_hz``.
+        """Stream mode: a chunk of accelerometer samples, the first at ``t0`` (s).
 
         Returns False (and counts it) for a malformed chunk: unequal lengths, a bad rate,
         non-finite values, or samples older than what is buffered (out of order).
         """
-        ax, ay, az = (np.asarray(v, dtype=np.float64) for v in (ax, ay, az))
+        ax, ay, az = (np.asarray(v, dtype=np.float32) for v in (ax, ay, az))
         if not (ax.shape == ay.shape == az.shape) or ax.ndim != 1 or ax.size == 0 or not (
                 rate_hz > 0 and math.isfinite(rate_hz)) or not (
                 np.isfinite(ax).all() and np.isfinite(ay).all() and np.isfinite(az).all()):
@@ -155,77 +296,151 @@ class Robot:
             self._accel_a.popleft()
         return True
 
-    def on_opinion(self, sender_id: int, seq: int, value: int, now: float) -> bool:
-        """A broadcast heard on the swarm topic; returns True if it was integrated/queued."""
+    def on_opinion(self, sender_id: int, seq: int, value: int, stamp: float) -> bool:
+        """A broadcast heard on the swarm topic, sent at ``stamp``; True if it was kept for
+        the next step (where the link model decides whether it arrived)."""
         if sender_id == self.robot_id:
             return False
-        if not (1 <= sender_id < MAX_SENDERS) or value not in (0, 1) or seq < 1:
+        if not (1 <= sender_id <= self.n_robots) or value not in (0, 1) or seq < 1 or (
+                not math.isfinite(stamp)):
             self.counters.malformed_inputs += 1
             return False
         if not self.seq_filter.accept([0], [sender_id], [seq])[0]:
             self.counters.msgs_duplicate += 1
             return False
-        if self.drop_prob > 0.0 and self.radio_rng.random() < self.drop_prob:
-            self.counters.msgs_dropped += 1
+        self._inbox.append((float(stamp), int(sender_id), int(seq), int(value)))
+        self._heard[sender_id] = max(self._heard.get(sender_id, 0), int(seq))
+        return True
+
+    # lock-step ------------------------------------------------------------------------------
+
+    @property
+    def windows_requested(self) -> int:
+        """Sample windows asked for so far (request mode)."""
+        return self._req_seq
+
+    def heard(self, sender_id: int) -> int:
+        """The highest seq of ``sender_id`` that reached this robot (0: none)."""
+        return self._heard.get(int(sender_id), 0)
+
+    def ready(self, now: float, sent: dict | None = None) -> bool:
+        """Whether every input of the step at ``now`` is in: the ToF of ``now``, the window
+        to sense (if one is due), and every opinion of ``sent`` (sender id -> highest seq
+        broadcast before ``now``)."""
+        if not np.all(np.abs(self.tof_stamp - now) < 1e-6):
             return False
-        if self.queue is not None:
-            if self.queue.push(self._rows, [value])[0]:
-                self.counters.msgs_dropped += 1
-                return False
-            return True
-        self.counters.msgs_received += 1
-        changed = brain.integrate(self.state, self._rows, [value], [1], now, self.cfg)
-        self._note_changes(changed)
+        if self._window_due and not self._window_ready(now):
+            return False
+        if sent:
+            for sid, seq in sent.items():
+                if sid != self.robot_id and seq > self.heard(sid):
+                    return False
         return True
 
     # the control loop -----------------------------------------------------------------------
 
     def step(self, now: float, dt: float) -> StepResult:
-        """One control period ending at ``now`` (s): walk, sample windows, messages."""
-        out = walk_step(self.walk, self.tof_mm, dt, self.cfg.walk, self.walk_streams)
-        res = StepResult(v=float(out.v[0]), omega=float(out.omega[0]))
-        sensing = self.cfg.sensing
-        if out.sample_start[0]:
-            self._window_start = now
-        if out.sample_done[0]:
-            t1 = now
-            t0 = t1 - sensing.window_s
-            self._pending.append((t0, t1))
-            self._window_start = None
-        while self._pending:
-            t0, t1 = self._pending[0]
-            if self._accel_end < t1 - 0.5 / sensing.rate_hz and now < t1 + self._window_wait_s:
-                break  # the window's samples have not all arrived yet
-            self._pending.popleft()
-            energy = self._window_energy(t0, t1)
-            if math.isnan(energy):
-                self.counters.samples_missed += 1
-                continue
+        """One control step at ``now`` (s): the command for the next ``dt`` and what to send."""
+        sensed, obs, energy = self._sense(now)
+        n_in = self._take_inbox(now)
+        tofmin = float(np.min(self.tof_mm[0])) if not np.isnan(self.tof_mm).any() else math.nan
+        self.walk_streams.top_up(2)
+        buf, pos = self.walk_streams.arrays()
+        self._chg[:] = 0
+        st = self.state
+        tb = brain._table(self.cfg, st.alpha[0] + st.beta[0] + n_in + 2)
+        kernels.step_rows(self._rows, float(now), float(dt), np.array([tofmin]),
+                          np.array([sensed]), np.array([obs], dtype=np.int64), self._buf_in,
+                          np.array([n_in], dtype=np.int64), self._P, self.walk.arrays(),
+                          st.arrays(), tb, self.queue.arrays(),
+                          buf, pos, self._out_f, self._out_i, self._chg)
+        v, w = float(self._out_f[0, 0]), float(self._out_f[0, 1])
+        start, done, msg, nch = (int(x) for x in self._out_i[0])
+        res = StepResult(v=v, omega=w)
+        self.last_step = now
+        if sensed:
             res.energy = self.last_energy = energy
-            obs = observation(np.array([energy]), sensing.theta_e).astype(np.int8)
-            changed = brain.observe(self.state, self._rows, obs, now, self.cfg)
-            self._note_changes(changed)
-            msg = brain.make_message(self.state, self._rows, obs, self.cfg,
-                                     self.message_streams)
+            res.state_changed = True
+        if msg >= 0:
             self._seq += 1
             self.counters.msgs_sent += 1
-            res.opinion = Outgoing(self._seq, int(msg[0]), self._kind(), now)
-            res.state_changed = True
-            if self.queue is not None and self.cfg.receive.read_per == 'sample':
-                self._read_queue(now)
-        if self.queue is not None and self.cfg.receive.read_per == 'step':
-            self._read_queue(now)
-        res.decision_changes, self._change_log = self._change_log, []
-        res.state_changed = res.state_changed or bool(res.decision_changes)
+            res.opinion = Outgoing(self._seq, msg, self._kind(), now)
+        if start and self.sample_source == 'request':
+            self._req_seq += 1
+            res.sample_request = SampleRequest(self._req_seq, now)
+        if done:
+            self._window_due = True
+            self._due_since = now + dt
+        for c in range(nch):
+            res.decision_changes.append((float(now), int(self._chg[0, c, 0]),
+                                         int(self._chg[0, c, 1])))
+        res.state_changed = res.state_changed or bool(nch)
         return res
 
-    def _read_queue(self, now: float) -> None:
-        got, values = self.queue.pop(self._rows)
-        if got[0]:
-            self.counters.msgs_received += 1
-            changed = brain.integrate(self.state, self._rows, values.astype(np.int64), [1],
-                                      now, self.cfg)
-            self._note_changes(changed)
+    def _sense(self, now: float) -> tuple[bool, int, float]:
+        """(sensed, observation, energy) of the window due now, if it is complete."""
+        if not self._window_due:
+            return False, 0, math.nan
+        energy = self._due_energy(now)
+        if energy is None:
+            if now < self._due_since + self._window_wait_s - _EPS:
+                return False, 0, math.nan      # wait for the window's samples
+            self._window_due = False
+            self.counters.samples_missed += 1
+            self._windows.pop(self._req_seq, None)
+            return False, 0, math.nan
+        self._window_due = False
+        return True, int(energy > self.cfg.sensing.theta_e), energy
+
+    def _window_ready(self, now: float) -> bool:
+        if self.sample_source == 'request':
+            return self._req_seq in self._windows
+        return self._accel_end >= self._due_since - 0.5 / self.cfg.sensing.rate_hz
+
+    def _due_energy(self, now: float) -> float | None:
+        if self.sample_source == 'request':
+            return self._windows.pop(self._req_seq, None)
+        t1 = self._due_since
+        if self._accel_end < t1 - 0.5 / self.cfg.sensing.rate_hz:
+            return None
+        e = self._stream_energy(t1 - self.cfg.sensing.window_s, t1)
+        return None if math.isnan(e) else e
+
+    def _stream_energy(self, t0: float, t1: float) -> float:
+        """E of the buffered samples in [t0, t1); NaN if too few of them arrived."""
+        if not self._accel_t:
+            return math.nan
+        t = np.concatenate(self._accel_t)
+        a = np.concatenate(self._accel_a)
+        sel = (t >= t0 - _EPS) & (t < t1 - _EPS)
+        if sel.sum() < self._min_fill * self.cfg.sensing.window_n:
+            return math.nan
+        return float(rms_energy(a[sel][None, :], self.cfg.sensing)[0])
+
+    def _take_inbox(self, now: float) -> int:
+        """Put the opinions sent before ``now`` through the link model, in (time, sender)
+        order, into the step's inbox; returns how many arrived."""
+        due = [m for m in self._inbox if m[0] < now - _EPS]
+        if not due:
+            return 0
+        self._inbox = [m for m in self._inbox if m[0] >= now - _EPS]
+        due.sort(key=lambda m: (m[0], m[1], m[2]))
+        k = 0
+        for stamp, sid, seq, value in due:
+            ok, dup = self.link.fate(sid - 1, seq, stamp)
+            if not ok:
+                self.counters.msgs_dropped += 1
+                continue
+            if dup:
+                self.counters.msgs_duplicate += 1
+            if k >= self._buf_in.shape[1]:
+                grown = np.zeros((1, 2 * self._buf_in.shape[1]), dtype=np.int8)
+                grown[:, :k] = self._buf_in[:, :k]
+                self._buf_in = grown
+            self._buf_in[0, k] = value
+            k += 1
+        self.counters.msgs_received += k
+        return k
 
     def _kind(self) -> int:
         s = self.cfg.strategy.strategy
@@ -234,24 +449,6 @@ class Robot:
         if s == 'positive' and self.state.d_f[0] != brain.UNDECIDED:
             return KIND_DECISION
         return KIND_OBSERVATION
-
-    def _note_changes(self, changed) -> None:
-        if len(changed):
-            st = self.state
-            self._change_log.append(
-                (float(st.decision_time[0]), int(st.prev_d_f[0]), int(st.d_f[0])))
-
-    def _window_energy(self, t0: float, t1: float) -> float:
-        """E of the samples in [t0, t1); NaN if too few of them arrived."""
-        if not self._accel_t:
-            return math.nan
-        t = np.concatenate(self._accel_t)
-        a = np.concatenate(self._accel_a)
-        sel = (t >= t0 - 1e-9) & (t < t1 - 1e-9)
-        need = self.cfg.sensing.window_n
-        if sel.sum() < self._min_fill * need:
-            return math.nan
-        return float(rms_energy(a[sel][None, :], self.cfg.sensing)[0])
 
     # reporting ------------------------------------------------------------------------------
 
@@ -282,15 +479,16 @@ def warm_up() -> None:
     """
     from .params import preset
     cfg = preset('paper')
-    r = Robot(1, cfg, Streams.from_seed(0, 1), Streams.from_seed(1, 1),
-              np.random.default_rng(2))
-    r.on_tof(0, 0.01, 1.0)
-    for k in range(1, 81):  # 4 s: runs, a collision turn, an own sample, messages
-        n = 18 if k % 2 else 17  # 350 Hz in 50 ms steps
-        r.on_accel(r._accel_end if k > 1 else 0.0, 350.0, np.zeros(n), np.zeros(n),
-                   np.full(n, 9.81), seq=k)
-        r.on_opinion(2, k, k % 2, k * 0.05)
-        r.step(k * 0.05, 0.05)
-        r.on_tof(0, 0.5, 1.0)  # the wall is gone after the first step
+    r = Robot(1, cfg, seed=0, n_robots=2, link=LinkParams(drop_prob=0.1))
+    m = cfg.sensing.window_n
+    for k in range(0, 81):  # 4 s: runs, a collision turn, a sample, messages
+        now = k * 0.05
+        for i in range(3):
+            r.on_tof(i, 0.01 if k == 0 else 0.5, 1.0, now)
+        r.on_opinion(2, k + 1, k % 2, now - 0.05)
+        res = r.step(now, 0.05)
+        if res.sample_request is not None:
+            r.on_window(res.sample_request.seq, np.zeros(m), np.zeros(m),
+                        np.full(m, 9.81, dtype=np.float32))
     if r.state.n_own[0] == 0:  # pragma: no cover - guards the warm-up itself
         raise RuntimeError('warm_up took no sample: it no longer reaches every kernel')

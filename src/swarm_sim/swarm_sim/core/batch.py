@@ -120,6 +120,16 @@ def _configs(robot_cfg, n_trials: int) -> tuple[list, np.ndarray]:
     return list(index), pset
 
 
+def _sensor_kwargs(extra: dict | None, world: WorldConfig, cfg: RobotConfig) -> dict:
+    """Constructor arguments of the world's sensor model for robots with config ``cfg``: the
+    arena, and for a model that runs the robot's own detector, the robot's sensing params."""
+    kwargs = dict(extra or {})
+    kwargs.setdefault('arena', world.arena)
+    if sensor_models.uses_detector(world.sensor):
+        kwargs.setdefault('sensing', cfg.sensing)
+    return kwargs
+
+
 def _sensor_kind(sensor) -> tuple[int, np.ndarray]:
     if type(sensor) is sensor_models.IdealSensor:
         return bk.SENSOR_IDEAL, np.zeros(sim_kernels.N_GAMMA)
@@ -167,8 +177,8 @@ _DEFAULT_RADIO = RadioParams()
 def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
               world: WorldConfig = _DEFAULT_WORLD, radio: RadioParams = _DEFAULT_RADIO,
               t_end: float = 1200.0, patterns=None, sensor_kwargs: dict | None = None,
-              compact_every_s: float = 1.0, exact_tof: bool = False,
-              log_samples: bool = False) -> BatchResult:
+              exact_tof: bool = False,
+              log_samples: bool = False, trace: bool = False) -> BatchResult:
     """Run trials ``trials`` (indices, or a count n for 0..n-1) of ``seed``; see module doc.
 
     Args:
@@ -179,11 +189,12 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
         t_end: a trial stops here if not every robot has decided, s.
         patterns: optional one pattern ``(tiles, tiles)`` per trial (overrides fill/file).
         sensor_kwargs: extra arguments of the sensor model's constructor.
-        compact_every_s: unused (kept for callers of the numpy engine, which compacted
-            finished trials every so often; the trial loop skips them at no cost).
         exact_tof: compute full ToF readings of every robot every step (slower; the default
             cutoff readings give the same results, which a test checks).
         log_samples: add ``samples`` (robot, time, x, y, obs lists) to every record.
+        trace: add ``trace`` to every record: an array (steps + 1, robots, 7) of every robot's
+            (alpha, beta, decision, decision_time, x, y, heading) after it acted at each step
+            (for equality tests; memory grows with t_end / dt x trials x robots).
     """
     if isinstance(trials, (int, np.integer)):
         trials = range(int(trials))
@@ -212,9 +223,11 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
     meta = [dict(n_vibrating=int(s.pattern.sum()), morans_i=morans_i(s.pattern),
                  entropy=pattern_entropy(s.pattern)) for s in setups]
 
-    kwargs = dict(sensor_kwargs or {})
-    kwargs.setdefault('arena', world.arena)
-    sensor = sensor_models.make_sensor(world.sensor, **kwargs)
+    sensors = [sensor_models.make_sensor(world.sensor, **_sensor_kwargs(sensor_kwargs, world, c))
+               for c in cfgs]
+    for c, sensor in zip(cfgs, sensors):
+        sensor.check_threshold(c.sensing.theta_e)
+    sensor = sensors[0]
     sensor_kind, gp = _sensor_kind(sensor)
     tile_m, k_tiles = float(world.arena.tile_m), int(world.arena.tiles_per_side)
 
@@ -250,8 +263,8 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
     rad = (np.zeros((n, R), dtype=bool), np.full((n, R), -np.inf),
            np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
            np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
-    pend_val = np.zeros((n, max(R - 1, 1)), dtype=np.int8)
-    pend_n = np.zeros(n, dtype=np.int64)
+    pend_val = np.zeros((2, n, max(R - 1, 1)), dtype=np.int8)   # inboxes of this / next step
+    pend_n = np.zeros((2, n), dtype=np.int64)
     iu, ju = np.triu_indices(R, 1)
     base = (np.arange(T, dtype=np.int64) * R)[:, None]
     pi = np.ascontiguousarray((base + iu).ravel(), dtype=np.int64)
@@ -262,16 +275,19 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
     npair = iu.size
     scratch = (np.full(n, np.inf), np.zeros(n), np.zeros(n), np.zeros(max(pi.size, 1)),
                np.zeros(max(npair, 1), dtype=np.int64), np.zeros(ns), np.zeros(ns),
-               np.zeros(ns), np.zeros(max(R, 1), dtype=np.int64), np.zeros(max(R, 1), dtype=bool))
+               np.zeros(ns), np.zeros(max(R, 1), dtype=np.int64), np.zeros(max(R, 1), dtype=bool),
+               np.zeros((2, 2), dtype=np.int64))
     trial_k = np.zeros(T, dtype=np.int64)
     status = np.zeros(T, dtype=np.int8)
     t_stop = np.zeros(T)
     changes = _Log((np.int64, np.int64, np.float64, np.int8, np.int8), LOG_PER_ROW[0] * n + 1)
     samples = _Log((np.int64, np.int64, np.float64, np.float64, np.float64, np.int8),
                    (LOG_PER_ROW[1] * n + 1) if log_samples else 1)
-    sdone = np.zeros(n, dtype=bool)
+    sdue = np.zeros(n, dtype=bool)       # rows whose sample window is complete: they sense
     obs_in = np.zeros(n, dtype=np.int8)
     noise_margin = world.tof.noise_margin_m
+    tr = (np.full((n_steps + 1, n, 7), np.nan) if trace
+          else np.zeros((0, 0, 7)))
     need_tof = ns if world.tof.noise_sd_mm > 0 else 0
     t1 = time.perf_counter()
     prof['setup'] = t1 - wall0
@@ -285,7 +301,7 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
             sa, rp, gp, walk.arrays(), state.arrays(), tbl, body, rad, queue, pend_val, pend_n,
             walk_streams.arrays(), _stream_arrays(radio_streams), _stream_arrays(tof_streams),
             _stream_arrays(sensor_streams), trial_k, status, t_stop, changes.arrays(),
-            samples.arrays(), sdone, obs_in, scratch)
+            samples.arrays(), sdue, obs_in, scratch, tr)
         k1 = time.perf_counter()
         prof['kernel'] += k1 - k0
         if left == 0:
@@ -300,25 +316,37 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
                                        else None, 1)):
                 if streams is not None:
                     streams.top_up(max(per_step, streams.buffer_size // 2), rows)
-            changes.ensure(3 * R * (need.size + 1))
+            changes.ensure(2 * R * (need.size + 1))
             if log_samples:
                 samples.ensure(R * 256 * need.size)
             status[need] = bk.RUN
+        grow = np.flatnonzero(status == bk.NEED_LOG)
+        if grow.size:
+            changes.ensure(2 * R * (grow.size + 1))
+            if log_samples:
+                samples.ensure(R * (grow.size + 1))
+            status[grow] = bk.RESUME
         wait = np.flatnonzero(status == bk.AWAIT)
         if wait.size:
             rows = (wait[:, None] * R + np.arange(R)).ravel()
-            rows = rows[sdone[rows]]
+            rows = rows[sdue[rows]]
             slot = rows // R
-            xy = np.stack((bodies.x[rows], bodies.y[rows]), axis=1)
-            obs, _ = sensor.observe(xy, bodies.heading[rows], grids[slot],
-                                    np.arange(rows.size), sensor_streams, rows)
-            obs_in[rows] = obs
+            for c in np.unique(pset[slot]):
+                sel = rows[pset[slot] == c]
+                xy = np.stack((bodies.x[sel], bodies.y[sel]), axis=1)
+                obs, _ = sensors[c].observe(xy, bodies.heading[sel], grids[sel // R],
+                                            np.arange(sel.size), sensor_streams, sel,
+                                            theta_e=cfgs[c].sensing.theta_e)
+                obs_in[sel] = obs
             status[wait] = bk.RESUME
         prof['python'] += time.perf_counter() - k1
 
     r0 = time.perf_counter()
     records = _records(seed, trial_ids, cfgs, pset, R, dt, float(t_end), trial_k, t_stop,
                        fill, meta, state, walk, rad, queue, changes, samples, log_samples)
+    if trace:
+        for i, rec in enumerate(records):
+            rec['trace'] = tr[:int(trial_k[i]) + 1, i * R:(i + 1) * R].copy()
     prof['records'] = time.perf_counter() - r0
     robot_steps = int(trial_k.sum()) * R
     wall = time.perf_counter() - wall0

@@ -18,6 +18,13 @@ import numpy as np
 
 from swarm_robot.core import kernels as robot_kernels
 from swarm_robot.core.jit import gammaincinv, kernel, ndtri, register
+from swarm_robot.core.kernels import (  # the link model: the receive side's, used here too
+    R_BURSTY,
+    R_DUP,
+    R_IDEAL,
+    R_RANGE,
+    radio_link,
+)
 
 register(__file__, robot_kernels.__file__)
 
@@ -27,8 +34,6 @@ _TINY = 2.0 ** -54
 
 T_COS_H, T_SIN_H, T_MAX_RANGE, T_OFFSET, T_NOISE_M, T_SEE_ROBOTS = range(6)
 N_TOF = 6
-(R_DROP, R_RANGE, R_BURSTY, R_PI_B, R_KAPPA, R_LOSS_BAD, R_DUP, R_IDEAL) = range(8)
-N_RADIO = 8
 (G_THETA_E, G_SHAPE_STILL, G_SCALE_STILL, G_LOC_STILL, G_SHAPE_VIB, G_SCALE_VIB,
  G_LOC_VIB) = range(7)
 N_GAMMA = 7
@@ -46,24 +51,6 @@ def tof_vector(p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     tp[T_NOISE_M] = p.noise_sd_mm / 1000.0
     tp[T_SEE_ROBOTS] = float(p.see_robots)
     return tp, np.ascontiguousarray(np.cos(a)), np.ascontiguousarray(np.sin(a))
-
-
-def radio_vector(p) -> np.ndarray:
-    """``rp`` of a ``radio.RadioParams``."""
-    rp = np.zeros(N_RADIO)
-    rp[R_DROP] = p.drop_prob
-    rp[R_RANGE] = p.range_m
-    if p.bursty:
-        lam = 1.0 / p.ge_mean_good_s
-        mu = 1.0 / p.ge_mean_bad_s
-        kappa = lam + mu
-        rp[R_BURSTY] = 1.0
-        rp[R_PI_B] = lam / kappa
-        rp[R_KAPPA] = kappa
-    rp[R_LOSS_BAD] = p.ge_loss_bad
-    rp[R_DUP] = p.dup_prob
-    rp[R_IDEAL] = float(p.ideal)
-    return rp
 
 
 def gamma_vector(p) -> np.ndarray:
@@ -327,34 +314,6 @@ def tof_need(x, y, pi, pj, reach, radius, see_robots, size, only, use_only, need
 # -- radio ------------------------------------------------------------------------------------
 
 @kernel(inline=True)
-def _safe_div(a, b):
-    return a / b if b > 0.0 else 0.0
-
-
-@kernel(inline=True)
-def radio_link(u, prev_bad, t_prev, now, rp):
-    """One offered copy on a link, from one uniform: ``(arrived, u_left, bad)``; ``u_left`` is
-    the uniform rescaled for the duplicate draw (arrived copies only). Range is the caller's."""
-    q = rp[R_DROP]
-    bad = False
-    if rp[R_BURSTY] != 0.0:
-        pi_b = rp[R_PI_B]
-        decay = math.exp(-rp[R_KAPPA] * (now - t_prev))
-        if prev_bad:
-            p_b = pi_b + (1.0 - pi_b) * decay
-        else:
-            p_b = pi_b * (1.0 - decay)
-        bad = u < p_b
-        if bad:
-            u = _safe_div(u, p_b)
-            q = rp[R_LOSS_BAD]
-        else:
-            u = _safe_div(u - p_b, 1.0 - p_b)
-    ok = u >= q
-    return ok, _safe_div(u - q, 1.0 - q), bad
-
-
-@kernel(inline=True)
 def radio_send(s, r0, R, now, rp, x, y, link_bad, link_time, lost, received, duplicates,
                buf, pos, recv_out, dup_out):
     """Offer the broadcast of row ``s`` (robot s - r0 of the trial at rows r0..r0+R-1) to the
@@ -470,7 +429,7 @@ def gamma_rows(xs, ys, grids, trial, tile_m, k, gp, rows, buf, pos, obs_out, e_o
         pos[i] = q + 1
         e = gamma_energy(vib, buf[i, q], gp)
         e_out[j] = e
-        obs_out[j] = 1 if e > gp[G_THETA_E] else 0
+        obs_out[j] = 1 if e > gp[G_THETA_E] else 0  # the Python API's default threshold
 
 
 @kernel

@@ -1,12 +1,23 @@
-"""The live simulator: one ``World`` stepped in time, with the sensor streams a robot node reads.
+"""The live simulator: one ``World`` stepped in time, with the sensor data a robot node reads.
 
 ``sim_node`` is a thin ROS shell around ``LiveSim``: it hands in the latest wheel commands,
 calls ``step`` once per physics step and publishes what the step returns. The physics, ToF and
-tile geometry are the World's (the batch engine's functions); this module only adds what a
-stream of sensor messages needs: raw accelerometer chunks at 350 Hz cut at a fixed period, and
-which periodic outputs (ToF, poses) are due after a step.
+tile geometry are the World's (the batch engine's functions); this module adds what sensor
+messages need:
 
-Accelerometer models for the stream (``ACCEL_MODELS``):
+- sample windows on request (``window``): a robot that starts a sampling pause asks for its
+  window; the World's sensor model (``WorldConfig.sensor``: ideal, gamma or accelerometer)
+  makes it at the robot's pose with the robot's own sensor stream, the same draws the batch
+  engine makes when that robot senses (docs/batch-engine.md, "One step");
+- for the radio bridge's virtual robots, a continuous accelerometer stream
+  (``accel_model``): raw chunks at 350 Hz cut at a fixed period;
+- which periodic outputs (ToF, poses) are due after a step.
+
+``InProcessTrial`` steps a LiveSim and N ``swarm_robot.core.robot.Robot`` objects exactly as
+the nodes of a lock-step trial step them, with the messages passed in process: the reference
+the equality tests hold against the batch engine.
+
+Accelerometer models of the continuous stream (``ACCEL_MODELS``):
 - ``ideal``: clean samples that make the robot's own detector see exactly the tile under its
   centre: gravity on z, plus, on a vibrating tile, a sinusoid whose high-passed RMS is far above
   any threshold; no noise. With a paused robot (pause-sample-move) this is the paper's
@@ -18,19 +29,26 @@ Accelerometer models for the stream (``ACCEL_MODELS``):
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
 from swarm_robot.core import rng
 from swarm_robot.core.params import SensingParams
 from swarm_robot.core.rng import child_seed, Streams
+from swarm_robot.core.robot import LinkParams, Robot
 from swarm_sim.core.arena import tile_index
-from swarm_sim.core.sensors import AccelStream, STANDARD_GRAVITY
+from swarm_sim.core.sensors import (
+    AccelStream,
+    IDEAL_AMPLITUDE,
+    IDEAL_HZ,
+    STANDARD_GRAVITY,
+    uses_detector,
+    Window,
+)
 from swarm_sim.core.world import World, WorldConfig
 
 ACCEL_MODELS = ('ideal', 'accelerometer')
-IDEAL_HZ = 90.0          # frequency of the ideal vibration, Hz (below the 175 Hz Nyquist limit)
-IDEAL_AMPLITUDE = 20.0   # its amplitude on z, m/s^2: high-passed RMS ~ 10 m/s^2 >> theta_E
 
 
 @dataclass
@@ -69,7 +87,7 @@ class LiveSim:
     def __init__(self, config: WorldConfig, accel_model: str = 'ideal',
                  accel_chunk_s: float = 0.1, tof_period_s: float = 0.05,
                  pose_period_s: float = 0.1, sensing: SensingParams | None = None):
-        if accel_model not in ACCEL_MODELS:
+        if accel_model is not None and accel_model not in ACCEL_MODELS:
             raise ValueError(f'accel_model={accel_model!r} is not allowed: must be one of '
                              f'{", ".join(ACCEL_MODELS)}')
         for name, v in (('accel_chunk_s', accel_chunk_s), ('tof_period_s', tof_period_s),
@@ -77,9 +95,10 @@ class LiveSim:
             if not 0.0 < v <= 10.0:
                 raise ValueError(f'{name}={v} is out of range: must be in (0, 10] s')
         self.config = config
-        self.world = World(config)
-        self.accel_model = accel_model
         self.sensing = SensingParams() if sensing is None else sensing
+        self.world = World(config, sensor_kwargs=(
+            {'sensing': self.sensing} if uses_detector(config.sensor) else None))
+        self.accel_model = accel_model
         self.accel_chunk_s = accel_chunk_s
         self.tof_period_s = tof_period_s
         self.pose_period_s = pose_period_s
@@ -95,14 +114,25 @@ class LiveSim:
                       if self.accel_model == 'accelerometer' else None)
         self._phase = np.zeros(n)
         self._samples_done = 0          # samples of every robot synthesised so far
-        self._next_tof = 0.0
-        self._next_pose = 0.0
+        # the ToF and poses of t = 0 are due at once (the sim publishes them with its first
+        # clock); the next ones a period later
+        self._next_tof = self.tof_period_s
+        self._next_pose = self.pose_period_s
         self._next_chunk = self.accel_chunk_s
         return obs
 
     @property
     def time(self) -> float:
         return self.world.time
+
+    def window(self, robot: int) -> Window:
+        """The sample window of ``robot`` (0-based) at its current pose (one row)."""
+        w = self.world
+        b = w.bodies
+        rows = np.array([robot], dtype=np.int64)
+        xy = np.stack((b.x[rows], b.y[rows]), axis=1)
+        return w.sensor.window(xy, b.heading[rows], w.pattern, None, w.sensor_streams, rows,
+                               sensing=self.sensing)
 
     def step(self, commands: np.ndarray) -> StepOut:
         """Hold ``commands`` (n, 2: v m/s, omega rad/s) for one dt; report what is due."""
@@ -118,7 +148,7 @@ class LiveSim:
         if poses_due:
             self._next_pose = t + self.pose_period_s
         chunk = None
-        if t + eps >= self._next_chunk:
+        if self.accel_model is not None and t + eps >= self._next_chunk:
             chunk = self._accel_chunk(t)
             self._next_chunk = t + self.accel_chunk_s
         return StepOut(t, bool(tof_due), bool(poses_due), chunk)
@@ -159,3 +189,88 @@ def warm_up() -> None:
     for _ in range(3):
         sim.step(np.array([[0.05, 0.0], [0.0, 1.0]]))
     sim.world.tof()
+
+
+def link_params(radio) -> LinkParams:
+    """The robots' link model for a ``radio.RadioParams`` (a range limit is batch-only)."""
+    return LinkParams(drop_prob=radio.drop_prob, ge_mean_good_s=radio.ge_mean_good_s,
+                      ge_mean_bad_s=radio.ge_mean_bad_s, ge_loss_bad=radio.ge_loss_bad,
+                      dup_prob=radio.dup_prob, range_m=radio.range_m)
+
+
+class InProcessTrial:
+    """A lock-step trial with its messages passed in process: one LiveSim, N Robots.
+
+    Each step does what the nodes of a lock-step trial do (docs/live-trial.md, "Lock-step"):
+    the sim makes the ToF of the poses now (sent as sensor_msgs/Range, float32 metres) and the
+    sample windows asked for in the last step; every robot hears the opinions broadcast in the
+    last step; when every robot is ready (``Robot.ready``) each steps; the sim then drives
+    every body for dt with the commands. Stops after the step where every robot has decided,
+    or at ``t_end``.
+
+    Args:
+        cfg: the robots' parameters; world: the WorldConfig; radio: a RadioParams (or None).
+    """
+
+    def __init__(self, cfg, world: WorldConfig, radio=None, t_end: float = 1200.0):
+        self.cfg, self.world_cfg, self.t_end = cfg, world, float(t_end)
+        self.sim = LiveSim(world, accel_model=None, sensing=cfg.sensing)
+        self._link = None if radio is None else link_params(radio)
+
+    def run(self, seed: int, trace: bool = True) -> dict:
+        """Run trial 0 of ``seed``; returns ``robots`` (the Robot objects), ``t_stop`` and,
+        with ``trace``, an array (steps + 1, robots, 7) as ``run_batch(trace=True)`` gives."""
+        n = self.world_cfg.n_robots
+        dt = self.world_cfg.dt
+        sim = self.sim
+        sim.reset(seed)
+        robots = [Robot(i + 1, self.cfg, seed=seed, n_robots=n, link=self._link)
+                  for i in range(n)]
+        n_steps = int(math.ceil(self.t_end / dt - 1e-9))
+        cmds = np.zeros((n, 2))
+        requests: list = []
+        outbox: list = []
+        sent = {i + 1: 0 for i in range(n)}
+        rows = []
+        k = 0
+        while True:
+            now = k * dt
+            tof = sim.last_obs.tof_mm / 1000.0
+            for r, bot in zip(range(n), robots):
+                for j in range(3):
+                    rng_m = float(np.float32(tof[r, j])) if math.isfinite(tof[r, j]) else math.inf
+                    bot.on_tof(j, rng_m, 1.0, now)
+            for r, seq in requests:
+                w = sim.window(r)
+                robots[r].on_window(seq, w.ax[0], w.ay[0], w.az[0], float(w.energy[0]))
+            requests = []
+            for sid, op in outbox:
+                for bot in robots:
+                    bot.on_opinion(sid, op.seq, op.value, op.stamp)
+            outbox = []
+            for r, bot in enumerate(robots):
+                if not bot.ready(now, sent):  # pragma: no cover - the protocol guarantees it
+                    raise RuntimeError(f'robot {r + 1} is not ready at t={now}')
+                res = bot.step(now, dt)
+                cmds[r] = res.v, res.omega
+                if res.opinion is not None:
+                    outbox.append((r + 1, res.opinion))
+                if res.sample_request is not None:
+                    requests.append((r, res.sample_request.seq))
+            for sid, op in outbox:
+                sent[sid] = op.seq
+            if trace:
+                b = sim.world.bodies
+                rows.append(np.stack([
+                    [bot.state.alpha[0] for bot in robots], [bot.state.beta[0] for bot in robots],
+                    [bot.state.d_f[0] for bot in robots],
+                    [bot.state.decision_time[0] for bot in robots], b.x, b.y, b.heading],
+                    axis=1))
+            if k >= n_steps or all(bot.state.d_f[0] != -1 for bot in robots):
+                break
+            sim.step(cmds)
+            k += 1
+        out = dict(robots=robots, t_stop=k * dt, steps=k)
+        if trace:
+            out['trace'] = np.stack(rows)
+        return out

@@ -166,8 +166,44 @@ class SensorModel(Protocol):
     name: str
 
     def observe(self, xy, heading, patterns, trial_of_row, streams: Streams,
-                rows) -> tuple[np.ndarray, np.ndarray]:
-        """Observation (int8) and energy (float) of each row given."""
+                rows, theta_e: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Observation (int8) and energy (float) of each row given, thresholded at the
+        robot's ``theta_e`` (None: the model's default)."""
+
+    def window(self, xy, heading, patterns, trial_of_row, streams: Streams,
+               rows) -> 'Window':
+        """What a robot's IMU gives for one sample window at each pose (the live sim sends
+        it): the same draws, in the same order, as ``observe``."""
+
+    def check_threshold(self, theta_e: float) -> None:
+        """Raise ValueError if the model cannot honour the robot's threshold ``theta_e``."""
+
+
+@dataclass
+class Window:
+    """One sample window per row: raw samples float32 (k, m) m/s^2, and ``energy`` (k,): the
+    window's E where the model draws it directly (gamma), NaN where the robot's own detector
+    computes it from the samples (``window_energy``)."""
+
+    ax: np.ndarray
+    ay: np.ndarray
+    az: np.ndarray
+    energy: np.ndarray
+
+
+def window_energy(ax, ay, az, energy: float, sensing: SensingParams) -> float:
+    """The robot's E of one window: ``energy`` when the model gave it, else high-pass + RMS
+    of the samples' magnitude (float32 samples, as a robot's IMU gives them)."""
+    if np.isfinite(energy):
+        return float(energy)
+    a = magnitude(np.asarray(ax, dtype=np.float32), np.asarray(ay, dtype=np.float32),
+                  np.asarray(az, dtype=np.float32))
+    return float(rms_energy(a[None, :], sensing)[0])
+
+
+def uses_detector(name: str) -> bool:
+    """True for models whose observation runs the robot's own detector (its sensing params)."""
+    return name == 'accelerometer'
 
 
 # ---------------------------------------------------------------------------------------------
@@ -182,8 +218,15 @@ class IdealSensor:
     def __init__(self, arena: ArenaParams | None = None):
         self.arena = arena
 
-    def observe(self, xy, heading, patterns, trial_of_row, streams: Streams, rows):
+    def observe(self, xy, heading, patterns, trial_of_row, streams: Streams, rows,
+                theta_e: float | None = None):
         """Observation = 1 if the tile under the centre vibrates; energy NaN."""
+        if theta_e is not None:
+            self.check_threshold(theta_e)
+        obs, _ = self._tiles(xy, heading, patterns, trial_of_row, streams, rows)
+        return obs, np.full(obs.size, np.nan)
+
+    def _tiles(self, xy, heading, patterns, trial_of_row, streams, rows):
         rows = _row_index(rows, streams)
         xy, heading = _check_pose(xy, heading, rows.size)
         tile, n = _dims(self.arena)
@@ -192,7 +235,43 @@ class IdealSensor:
         obs = np.empty(rows.size, dtype=np.int8)
         kernels.ideal_rows(arg(xy[:, 0]), arg(xy[:, 1]), arg(grid), arg(trial, np.int64),
                            tile, n, obs)
-        return obs, np.full(rows.size, np.nan)
+        return obs, rows
+
+    def window(self, xy, heading, patterns, trial_of_row, streams: Streams, rows,
+               sensing: SensingParams | None = None) -> Window:
+        """Clean samples that the robot's detector reads as the tile under the centre: gravity
+        on z plus, on a vibrating tile, a sinusoid far above any allowed threshold."""
+        obs, _ = self._tiles(xy, heading, patterns, trial_of_row, streams, rows)
+        ax, ay, az = _ideal_samples(obs, SensingParams() if sensing is None else sensing)
+        return Window(ax, ay, az, np.full(obs.size, np.nan))
+
+    def check_threshold(self, theta_e: float) -> None:
+        """Clean samples give E = 0 on a still tile and ``ideal_energy()`` on a vibrating one:
+        a threshold must lie in between."""
+        top = ideal_energy()
+        if not (0.0 <= theta_e < top):
+            raise ValueError(f'theta_e={theta_e!r} is out of range for the ideal sensor: it '
+                             f'must be in [0, {top:.4g}) (the energy of its clean vibration)')
+
+
+IDEAL_HZ = 90.0          # frequency of the ideal vibration, Hz (below the 175 Hz Nyquist limit)
+IDEAL_AMPLITUDE = 20.0   # its amplitude on z, m/s^2: high-passed RMS ~ 10 m/s^2
+
+
+def _ideal_samples(obs: np.ndarray, sensing: SensingParams):
+    m = sensing.window_n
+    t = np.arange(m) / sensing.rate_hz
+    vib = obs.astype(np.float64)[:, None]
+    az = (STANDARD_GRAVITY + vib * IDEAL_AMPLITUDE * np.sin(2 * np.pi * IDEAL_HZ * t))
+    zero = np.zeros((obs.size, m), dtype=np.float32)
+    return zero, zero.copy(), az.astype(np.float32)
+
+
+def ideal_energy(sensing: SensingParams | None = None) -> float:
+    """E of the ideal sensor's window on a vibrating tile, through the default detector."""
+    sensing = SensingParams() if sensing is None else sensing
+    ax, ay, az = _ideal_samples(np.ones(1, dtype=np.int8), sensing)
+    return window_energy(ax[0], ay[0], az[0], np.nan, sensing)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -232,8 +311,26 @@ class GammaSensor:
         self.params = GammaSensorParams() if params is None else params
         self.arena = arena
 
-    def observe(self, xy, heading, patterns, trial_of_row, streams: Streams, rows):
-        """Energy drawn per tile type, thresholded at ``params.theta_e``."""
+    def observe(self, xy, heading, patterns, trial_of_row, streams: Streams, rows,
+                theta_e: float | None = None):
+        """Energy drawn per tile type, thresholded at ``theta_e`` (None: ``params.theta_e``)."""
+        energy = self._energy(xy, heading, patterns, trial_of_row, streams, rows)
+        th = self.params.theta_e if theta_e is None else theta_e
+        self.check_threshold(th)
+        return observation(energy, th), energy
+
+    def window(self, xy, heading, patterns, trial_of_row, streams: Streams, rows,
+               sensing: SensingParams | None = None) -> Window:
+        """The drawn energy itself (the authors' simulated sensing has no samples)."""
+        energy = self._energy(xy, heading, patterns, trial_of_row, streams, rows)
+        empty = np.zeros((energy.size, 0), dtype=np.float32)
+        return Window(empty, empty.copy(), empty.copy(), energy)
+
+    def check_threshold(self, theta_e: float) -> None:
+        """Any threshold >= 0 is a valid cut of the drawn energies."""
+        _check_range('theta_e', theta_e, 0.0, 1e4)
+
+    def _energy(self, xy, heading, patterns, trial_of_row, streams: Streams, rows):
         rows = _row_index(rows, streams)
         xy, heading = _check_pose(xy, heading, rows.size)
         tile, n = _dims(self.arena)
@@ -247,7 +344,7 @@ class GammaSensor:
             kernels.gamma_rows(arg(xy[:, 0]), arg(xy[:, 1]), arg(grid), arg(trial, np.int64),
                                tile, n, kernels.gamma_vector(self.params), rows, buf, pos, obs,
                                energy)
-        return obs, energy
+        return energy
 
 
 # ---------------------------------------------------------------------------------------------
@@ -452,12 +549,27 @@ class AccelerometerSensor:
         self.sensing = SensingParams() if sensing is None else sensing
         self.arena = arena
 
-    def observe(self, xy, heading, patterns, trial_of_row, streams: Streams, rows):
-        """Energy of a synthetic window at each pose and its thresholded observation."""
+    def observe(self, xy, heading, patterns, trial_of_row, streams: Streams, rows,
+                theta_e: float | None = None):
+        """Energy of a synthetic window at each pose (float32 samples, as the IMU gives them)
+        through the robot's detector, thresholded at ``theta_e`` (None: ``sensing.theta_e``)."""
+        w = self.window(xy, heading, patterns, trial_of_row, streams, rows)
+        energy = rms_energy(magnitude(w.ax, w.ay, w.az), self.sensing)
+        th = self.sensing.theta_e if theta_e is None else theta_e
+        return observation(energy, th), energy
+
+    def window(self, xy, heading, patterns, trial_of_row, streams: Streams, rows,
+               sensing: SensingParams | None = None) -> Window:
+        """The synthetic raw window, rounded to float32 (the model's own ``sensing``: the
+        robots' detector settings, given at construction)."""
         ax, ay, az = synth_window(xy, heading, patterns, trial_of_row, streams, rows,
                                   self.params, self.sensing, self.arena)
-        energy = rms_energy(magnitude(ax, ay, az), self.sensing)
-        return observation(energy, self.sensing.theta_e), energy
+        f4 = np.float32
+        return Window(ax.astype(f4), ay.astype(f4), az.astype(f4), np.full(ax.shape[0], np.nan))
+
+    def check_threshold(self, theta_e: float) -> None:
+        """Any threshold >= 0 cuts the detector's energies."""
+        _check_range('theta_e', theta_e, 0.0, 1e4)
 
 
 class AccelStream:
