@@ -153,6 +153,8 @@ PARAM_FILE="$OUT/params.yaml"
   echo "    fill: $(as_float "$FILL")"
   echo "    t_end: $(as_float "$T_END")"
   echo "    drop_prob: $(as_float "$LOSS")"
+  echo "    sensor: $SENSOR"
+  echo "    lockstep: $LOCKSTEP"
   if [ -n "$PARAMS" ]; then
     python - "$PARAMS" <<'PY'
 import sys
@@ -248,8 +250,7 @@ if [ "$CAMERA" = true ]; then  # before the sim, so that it sees the first frame
 fi
 SOURCE=request; [ "$BACKEND" = bridge ] && SOURCE=stream  # the bridge streams the IMU
 for i in $(seq 1 "$ROBOTS"); do
-  start "robot_$i" ros2 run swarm_robot robot_node "${RA[@]}" -p "robot_id:=$i" -p "lockstep:=$LOCKSTEP" \
-    -p "sample_source:=$SOURCE" -r "__ns:=/robot_$i" -r "__node:=robot_node"
+  start "robot_$i" ros2 run swarm_robot robot_node "${RA[@]}" -p "robot_id:=$i" -p "sample_source:=$SOURCE" -r "__ns:=/robot_$i" -r "__node:=robot_node"
 done
 if [ "$BACKEND" = sim ]; then
   EXTRA=0; [ "$RECORD" = true ] && EXTRA=1

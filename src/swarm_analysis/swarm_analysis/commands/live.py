@@ -71,8 +71,36 @@ def compare_live_batch(records: list[dict], twins: list[dict]) -> dict:
             'different_at_1pct': bool(ks.pvalue < 0.01),
             'live_accuracy': float(np.nanmean([records[i]['accuracy'] for i in idx])),
             'batch_accuracy': float(np.mean([twins[i]['accuracy'] for i in idx])),
+            'paired': paired_robots([records[i] for i in idx], [twins[i] for i in idx]),
         }
     return out
+
+
+def paired_robots(records: list[dict], twins: list[dict]) -> dict:
+    """Robot by robot: each live robot against its batch twin (same seed, same robot).
+
+    ``identical_fraction``: robots whose decision time equals the twin's to the step (both
+    undecided counts as equal); ``spearman``: rank correlation of the decision times (an
+    undecided robot at the trial's t_end); ``robots``: how many pairs.
+    """
+    live, batch, same = [], [], 0
+    for rec, tw in zip(records, twins):
+        dt = float(tw['dt'])
+        t_end = float(tw['t_end'])
+        for a, b in zip(rec.get('robot_decision_time') or [], tw['robot_decision_time']):
+            a = math.nan if a is None else float(a)
+            b = float(b)
+            if (math.isnan(a) and math.isnan(b)) or abs(a - b) < 0.5 * dt:
+                same += 1
+            live.append(t_end if math.isnan(a) else a)
+            batch.append(t_end if math.isnan(b) else b)
+    n = len(live)
+    rho = math.nan
+    if n > 1 and np.ptp(live) > 0 and np.ptp(batch) > 0:
+        rho = float(stats.spearmanr(live, batch).statistic)
+    elif n > 1 and np.array_equal(live, batch):
+        rho = 1.0
+    return {'robots': n, 'identical_fraction': same / n if n else math.nan, 'spearman': rho}
 
 
 def run_live_vs_batch(args) -> int:

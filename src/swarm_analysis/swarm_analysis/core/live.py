@@ -69,6 +69,7 @@ def load_live_results(root: str | Path) -> list[dict]:
         rec['n_robots'] = rec['n_robots'] or len(res.get('robots', []))
         rec['cost'] = trial_cost(res)
         rec['lost_robots'] = res.get('lost_robots', [])
+        rec['robot_decision_time'] = [r.get('decision_time') for r in res.get('robots', [])]
         rec['path'] = str(res_path.parent)
         out.append(rec)
     if not out:
@@ -85,7 +86,9 @@ def batch_twin(trial_dir: str | Path, t_end: float | None = None) -> dict:
 
     params = trial_parameters(trial_dir)
     cfg = robot_config(params)
-    world = WorldConfig(n_robots=int(params['n_robots']), fill=float(params['fill']))
+    world = WorldConfig(n_robots=int(params['n_robots']), fill=float(params['fill']),
+                        sensor=str(params.get('sensor', 'ideal')),
+                        dt=float(params.get('control_period_s', 0.05)))
     radio = RadioParams(drop_prob=float(params.get('drop_prob', 0.0)))
     t = float(params['t_end']) if t_end is None else float(t_end)
     res = run_batch(cfg, int(params['seed']), [0], world=world, radio=radio, t_end=t)

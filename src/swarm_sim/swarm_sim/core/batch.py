@@ -270,7 +270,7 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
     pi = np.ascontiguousarray((base + iu).ravel(), dtype=np.int64)
     pj = np.ascontiguousarray((base + ju).ravel(), dtype=np.int64)
     tp, ca, sa = sim_kernels.tof_vector(world.tof)
-    rp = sim_kernels.radio_vector(radio)
+    rp = robot_kernels.radio_vector(radio)
     ns = ca.size
     npair = iu.size
     scratch = (np.full(n, np.inf), np.zeros(n), np.zeros(n), np.zeros(max(pi.size, 1)),

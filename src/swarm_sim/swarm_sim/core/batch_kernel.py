@@ -200,11 +200,10 @@ def _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp
             sent[r] += 1
             nd = sk.radio_send(r, r0, R, now, rp, x, y, link_bad, link_time, lost, received,
                                duplicates, sr[0], sr[1], recv, dupb)
-            for j in range(nd):
-                if not dupb[j]:
-                    rr = recv[j]
-                    pend_val[nxt, rr, pend_n[nxt, rr]] = msg
-                    pend_n[nxt, rr] += 1
+            for j in range(nd):  # a duplicated copy arrives once (the filter drops the copy)
+                rr = recv[j]
+                pend_val[nxt, rr, pend_n[nxt, rr]] = msg
+                pend_n[nxt, rr] += 1
 
 
 @kernel(inline=True)

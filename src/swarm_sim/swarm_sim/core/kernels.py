@@ -7,7 +7,8 @@ functions. The formulas are documented in those modules.
 
 Parameter vectors: ToF ``tp`` (indices ``T_*``: cos/sin of the half field of view, range,
 sensor offset, noise sd in m, whether robots are seen) with the sensor axes' cos/sin ``ca``,
-``sa``; radio ``rp`` (indices ``R_*``, see ``radio_vector``); gamma sensor ``gp`` (``G_*``).
+``sa``; radio ``rp`` (indices ``R_*``, see ``swarm_robot.core.kernels.radio_vector``); gamma
+sensor ``gp`` (``G_*``).
 """
 
 from __future__ import annotations

@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 
+from swarm_robot.core import kernels as robot_kernels
 from swarm_robot.core.jit import arg
 from swarm_sim.core import kernels
 
@@ -102,7 +103,7 @@ class Radio:
         self.lost = np.zeros(n, dtype=np.int64)
         self.received = np.zeros(n, dtype=np.int64)
         self.duplicates = np.zeros(n, dtype=np.int64)
-        self._rp = kernels.radio_vector(params)
+        self._rp = robot_kernels.radio_vector(params)
 
     def counts(self, rows: np.ndarray) -> dict:
         """Counters of ``rows`` (whole trials): sent, lost, received, duplicates per row."""
