@@ -24,6 +24,9 @@ Parameters (all read-only):
         1000.0), seed (int, default 0): copied into the result.
     parameters_file (string, default ''): the trial's parameter file; its text goes into the
         result's parameters_yaml.
+    preset (string, default 'paper'), accuracy_at (string, 'end' | 'decision' | '', default ''
+        = the preset's): accuracy as the mean belief in the correct answer at the swarm's
+        decision time (each robot's last state up to then), or at each robot's decision.
 Exit status: 0 when the trial ended normally, 1 when robots were lost, 3 when it stalled.
 """
 
@@ -86,6 +89,12 @@ class TrialMonitor(Node):
                 ('parameters_file', '', 'parameter file whose text goes into the result')):
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=desc, type=P.PARAMETER_STRING, **ro))
+        self.declare_parameter('preset', 'paper', ParameterDescriptor(
+            description="the robots' preset (its accuracy_at unless given)",
+            type=P.PARAMETER_STRING, **ro))
+        self.declare_parameter('accuracy_at', '', ParameterDescriptor(
+            description="accuracy at the swarm's decision time ('end') or at each robot's "
+                        "('decision'); '' = the preset's", type=P.PARAMETER_STRING, **ro))
         self.declare_parameter('eta', 1000.0, ParameterDescriptor(
             description='eta copied into the result', type=P.PARAMETER_DOUBLE, **ro))
         self.declare_parameter('seed', 0, ParameterDescriptor(
@@ -95,6 +104,12 @@ class TrialMonitor(Node):
         if len(set(self.robot_ids)) != len(self.robot_ids) or not self.robot_ids:
             raise ValueError(f'robot_ids={self.robot_ids} is not allowed: give distinct ids')
         self.t_end = float(g('t_end'))
+        from swarm_robot.core.params import preset
+        self.accuracy_at = g('accuracy_at') or preset(g('preset')).decision.accuracy_at
+        if self.accuracy_at not in ('end', 'decision'):
+            raise ValueError(f'accuracy_at={self.accuracy_at!r} is not allowed: must be one of '
+                             "'end', 'decision'")
+        self.beliefs: dict = {}    # robot id -> [(sim time of the state, belief)]
         self.lost_timeout_s = float(g('lost_timeout_s'))
         self.stall_timeout_s = float(g('stall_timeout_s'))
         self.startup_timeout_s = float(g('startup_timeout_s'))
@@ -135,6 +150,8 @@ class TrialMonitor(Node):
             return
         before = self.states.get(rid)
         self.states[rid] = msg
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.beliefs.setdefault(rid, []).append((stamp, float(msg.belief)))
         self.last_heard[rid] = time.monotonic()
         if before is not None and (msg.accel_chunks_lost > before.accel_chunks_lost
                                    or msg.samples_missed > before.samples_missed):
@@ -147,6 +164,15 @@ class TrialMonitor(Node):
         if rid in self.lost:
             self.get_logger().warning(f'robot {rid} is heard again after being lost')
             self.lost.discard(rid)
+
+    def _belief_at(self, rid: int, t: float, default: float) -> float:
+        """Robot ``rid``'s belief in its last state stamped at or before ``t``."""
+        p = default
+        for stamp, belief in self.beliefs.get(rid, []):
+            if stamp > t + 1e-6:
+                break
+            p = belief
+        return p
 
     def sim_now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -203,8 +229,16 @@ class TrialMonitor(Node):
                 dec[i], dtime[i], p_dec[i] = -1, math.nan, math.nan
         p_used = np.where(dec >= 0, p_dec, p_now)
         fill = self.fill if self.fill is not None else math.nan
-        m = trial_metrics(dec, dtime, p_used, fill, self.t_end) if self.fill is not None else {
-            'decision_time': self.t_end, 'accuracy': math.nan, 'all_decided': False}
+        if self.fill is None:
+            m = {'decision_time': self.t_end, 'accuracy': math.nan, 'all_decided': False}
+        elif self.accuracy_at == 'end':
+            # every robot's belief at the swarm's decision time (its last state up to then)
+            t_dec = float(np.max(dtime)) if np.all(dec >= 0) else self.t_end
+            p_at = np.array([self._belief_at(r, t_dec, p_now[i]) for i, r in enumerate(ids)])
+            m = trial_metrics(dec, dtime, p_used, fill, self.t_end, p_end=p_at,
+                              accuracy_at='end')
+        else:
+            m = trial_metrics(dec, dtime, p_used, fill, self.t_end)
         if self.lost and reason == 'all_decided':
             reason = 'robots_lost'
         g = lambda name: self.get_parameter(name).value  # noqa: E731

@@ -43,3 +43,13 @@ CLOCK = QoSProfile(
 # reliable command costs its publisher an acknowledgement round per step and reader; subscribe
 # with this profile (a reliable subscription would match no best-effort publisher).
 COMMAND = CLOCK
+
+# Lock-step trials (docs/live-trial.md): a step waits for its ToF and opinions, so they must
+# not be lost (a best-effort sample sent as a reader is still matching is dropped): the same
+# streams, reliable. Publisher and subscribers of a lock-step trial all use these.
+LOCKSTEP_SENSOR = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+LOCKSTEP_BROADCAST = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=50,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)

@@ -20,8 +20,10 @@ Subscriptions (relative to the namespace, e.g. /robot_1/...):
     sample (swarm_msgs/SampleWindow, reliable): sample_source 'request': the window asked for.
     accel (swarm_msgs/AccelChunk, best-effort, depth 100): sample_source 'stream': raw IMU
         samples, m/s^2 (the radio bridge).
-    tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS): ToF at 0, +25, -25 deg, m.
-    /swarm/broadcast (swarm_msgs/Opinion, best-effort): every robot's opinions.
+    tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS; reliable in lock-step):
+        ToF at 0, +25, -25 deg, m.
+    /swarm/broadcast (swarm_msgs/Opinion, best-effort; reliable in lock-step, where the
+        broadcast's losses are the link model's only): every robot's opinions.
     /sim/step (swarm_msgs/StepSync, reliable): lock-step only.
     /clock (rosgraph_msgs/Clock): sim time (use_sim_time defaults to true), through rclpy's
         TimeSource; free-running, the control period is counted on its updates.
@@ -112,6 +114,7 @@ class RobotNode(Node):
             'state_period_s', P.PARAMETER_DOUBLE, 'RobotState heartbeat period, s', 0.01, 3600))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
         self.robot_id = int(g('robot_id'))
+        self.lockstep = bool(g('lockstep'))
         n = int(g('n_robots'))
         if not 1 <= self.robot_id <= n:
             raise ValueError(f'robot_id={self.robot_id} is out of range: give -p robot_id:=<1..'
@@ -132,19 +135,20 @@ class RobotNode(Node):
                            sample_source=g('sample_source'))
         self.period = float(g('control_period_s'))
         self.state_period = float(g('state_period_s'))
-        self.lockstep = bool(g('lockstep'))
 
         self.cmd_pub = self.create_publisher(Twist, 'cmd_vel', qos.COMMAND)
         self.state_pub = self.create_publisher(RobotState, 'state', qos.STATE)
-        self.opinion_pub = self.create_publisher(Opinion, '/swarm/broadcast', qos.BROADCAST)
+        q_sensor = qos.LOCKSTEP_SENSOR if self.lockstep else qos.SENSOR
+        q_broadcast = qos.LOCKSTEP_BROADCAST if self.lockstep else qos.BROADCAST
+        self.opinion_pub = self.create_publisher(Opinion, '/swarm/broadcast', q_broadcast)
         if g('sample_source') == 'request':
             self.request_pub = self.create_publisher(SampleRequest, 'sample_request', qos.STATE)
             self.create_subscription(SampleWindow, 'sample', self._on_window, qos.STATE)
         else:
             self.create_subscription(AccelChunk, 'accel', self._on_accel, qos.ACCEL)
         for i, topic in enumerate(TOF_TOPICS):
-            self.create_subscription(Range, topic, lambda m, i=i: self._on_tof(i, m), qos.SENSOR)
-        self.create_subscription(Opinion, '/swarm/broadcast', self._on_opinion, qos.BROADCAST)
+            self.create_subscription(Range, topic, lambda m, i=i: self._on_tof(i, m), q_sensor)
+        self.create_subscription(Opinion, '/swarm/broadcast', self._on_opinion, q_broadcast)
         self._last_tick = None
         self._last_state = -math.inf
         self._sync = None                 # lock-step: (now, {sender: seq}) of the step to take
@@ -302,7 +306,7 @@ class RobotNode(Node):
     def publish_state(self, now: float):
         s = self.robot.snapshot()
         msg = RobotState()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = to_time(now)  # the step's sim time
         msg.header.frame_id = f'robot_{self.robot_id}'
         msg.robot_id = self.robot_id
         for key, value in s.items():

@@ -22,8 +22,9 @@ Publications:
     /arena (swarm_msgs/Arena, transient-local): the tile map, f*, seed; latched.
     /robot_<i>/sample (swarm_msgs/SampleWindow, reliable): the window a robot asked for.
     /sim/step (swarm_msgs/StepSync, reliable): lock-step only, one per step.
-    /robot_<i>/tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS): ToF at 0, +25,
-        -25 deg, m; max_range 1 m (a reading beyond it means nothing seen); every tof_period_s.
+    /robot_<i>/tof/center, tof/left, tof/right (sensor_msgs/Range, sensor QoS; reliable in
+        lock-step): ToF at 0, +25, -25 deg, m; max_range 1 m (a reading beyond it means
+        nothing seen); every tof_period_s.
     /robot_<i>/pose_gt (geometry_msgs/PoseStamped) and /sim/poses (geometry_msgs/PoseArray,
         ordered by robot): ground truth, arena frame 'arena' (m, yaw about z), every
         pose_period_s.
@@ -198,7 +199,8 @@ class SimNode(Node):
             self.request_sub.append(self.create_subscription(
                 SampleRequest, f'{ns}/sample_request',
                 lambda m, k=i - 1: self._on_request(k, m), qos.STATE))
-            self.tof_pub.append([self.create_publisher(Range, f'{ns}/tof/{name}', qos.SENSOR)
+            q_tof = qos.LOCKSTEP_SENSOR if self.lockstep else qos.SENSOR
+            self.tof_pub.append([self.create_publisher(Range, f'{ns}/tof/{name}', q_tof)
                                  for name in TOF_NAMES])
             self.pose_pub.append(self.create_publisher(PoseStamped, f'{ns}/pose_gt', 10))
             self.cmd_sub.append(self.create_subscription(

@@ -57,13 +57,13 @@ from swarm_robot.core.params import (
     RobotConfig,
     STRATEGIES,
 )
-from swarm_robot.core.rng import child_seed
+from swarm_robot.core.rng import child_seed, PATTERN
 from swarm_sim.core.arena import ArenaParams, random_pattern, tile_index
 from swarm_sim.core.kinematics import BodyParams
 from swarm_sim.core.radio import RadioParams
 from swarm_sim.core.sensors import SENSOR_MODELS
 from swarm_sim.core.tof import ToFParams
-from swarm_sim.core.world import PATTERN, WorldConfig
+from swarm_sim.core.world import WorldConfig
 
 # child_seed kind of the difficulty swaps (the world uses 0..7)
 DIFFICULTY = 100

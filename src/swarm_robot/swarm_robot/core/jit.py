@@ -49,6 +49,8 @@ def register(module_file: str, *depends_on: str) -> None:
 
 def _stamp(paths: tuple[str, ...]) -> str:
     h = hashlib.sha256()
+    # code compiled with bounds checks is other code: never load one for the other
+    h.update(os.environ.get('NUMBA_BOUNDSCHECK', '').encode())
     for p in paths:
         with open(p, 'rb') as fh:
             h.update(fh.read())

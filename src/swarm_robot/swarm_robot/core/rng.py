@@ -21,10 +21,15 @@ import numpy as np
 
 DEFAULT_BUFFER = 256
 
-# The seed layout of a trial: ``child_seed(seed, trial, KIND)`` for the trial-wide draws and
-# ``child_seed(seed, trial, KIND, robot)`` for robot ``robot`` (0-based). One layout for the
-# batch engine, the sim node and the robot nodes, so a live robot can replay a batch robot.
-PATTERN, POSES, MOTORS, WALK, MESSAGE, SENSOR, RADIO, TOF, CAMERA = range(9)
+# The seed layout of a trial, the project's only one: ``child_seed(seed, trial, KIND)`` for the
+# trial-wide draws and ``child_seed(seed, trial, KIND, robot)`` for robot ``robot`` (0-based).
+# The batch engine, the sim node and the robot nodes all use it, so a live robot replays a
+# batch robot. Trial-wide: PATTERN (the vibrating tiles), POSES (start poses), MOTORS (motor
+# offsets), CAMERA (the sim camera's noise). Per robot: WALK (the walk and the messages'
+# draws), SENSOR (the sensor model's draws), RADIO (the broadcast's link model, one uniform
+# per offered copy), TOF (ToF noise). Slot 4 is free (kept so the other slots, and so every
+# seed's streams, stay as they are).
+PATTERN, POSES, MOTORS, WALK, _FREE, SENSOR, RADIO, TOF, CAMERA = range(9)
 
 
 def spawn_generators(seed: int | np.random.SeedSequence, n: int) -> list[np.random.Generator]:

@@ -51,7 +51,7 @@ from swarm_robot.core import brain, metrics
 from swarm_robot.core import kernels as robot_kernels
 from swarm_robot.core.belief import integer_table
 from swarm_robot.core.params import RobotConfig
-from swarm_robot.core.rng import Streams
+from swarm_robot.core.rng import RADIO, SENSOR, Streams, TOF, WALK
 from swarm_robot.core.walk import FORWARD, run_duration_s, WalkState
 from swarm_sim.core import batch_kernel as bk
 from swarm_sim.core import kernels as sim_kernels
@@ -59,15 +59,7 @@ from swarm_sim.core import sensors as sensor_models
 from swarm_sim.core.arena import morans_i, pattern_entropy
 from swarm_sim.core.kinematics import Bodies
 from swarm_sim.core.radio import RadioParams
-from swarm_sim.core.world import (
-    RADIO,
-    robot_generators,
-    SENSOR,
-    TOF,
-    trial_setup,
-    WALK,
-    WorldConfig,
-)
+from swarm_sim.core.world import robot_generators, trial_setup, WorldConfig
 
 EPS_T = 1e-9
 WALK_BUFFER = 1024          # uniforms buffered per row (refills are rare; values do not change)

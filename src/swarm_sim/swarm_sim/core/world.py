@@ -7,11 +7,9 @@ same functions (``kinematics.drive``, ``tof.read_tof``, the sensor registry) and
 pattern, start poses and motor offsets with ``trial_setup``, so World trial j of seed s starts
 exactly as trial j of seed s in a batch.
 
-Seed layout of trial j of seed s (``swarm_robot.core.rng.child_seed``):
-``child_seed(s, j, PATTERN)`` pattern, ``POSES`` start poses, ``MOTORS`` motor offsets; per
-robot i: ``child_seed(s, j, WALK, i)`` walk, ``MESSAGE`` message draws, ``SENSOR`` sensor,
-``RADIO`` radio, ``TOF`` ToF noise. ``robot_generators`` builds those Generators, so a robot node
-can reproduce robot i of a batch trial.
+The seed layout is ``swarm_robot.core.rng``'s (``child_seed(s, j, PATTERN)`` pattern, ``POSES``
+start poses, ``MOTORS`` motor offsets; per robot i ``child_seed(s, j, WALK, i)`` and so on);
+``robot_generators`` builds a kind's Generators for the trials and robots of a batch.
 """
 
 from __future__ import annotations
@@ -20,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarm_robot.core.rng import child_seed, Streams
+from swarm_robot.core.rng import child_seed, MOTORS, PATTERN, POSES, SENSOR, Streams, TOF
 from swarm_sim.core import sensors as sensor_models
 from swarm_sim.core.arena import ArenaParams, load_world, random_pattern, tile_index
 from swarm_sim.core.kinematics import (
@@ -33,9 +31,6 @@ from swarm_sim.core.kinematics import (
     wrap_angle,
 )
 from swarm_sim.core.tof import read_tof, ToFParams
-
-# child_seed path components below (seed, trial)
-PATTERN, POSES, MOTORS, WALK, MESSAGE, SENSOR, RADIO, TOF = range(8)
 
 
 @dataclass(frozen=True)
