@@ -43,15 +43,22 @@ detection:
   adaptive_win_step: 10
   adaptive_constant: 7.0
   min_marker_perimeter_px: 40.0
-  error_correction_rate: 0.6
+  linear_gamma: 2.2              # camera tone curve undone before detection (1.0 = off)
+  roster_dictionary: true        # decode against the configured ids only (more bits corrected)
+  error_correction_rate: 1.0     # corrects int(maxCorrectionBits * rate) bits
   pixels_per_cell: 8             # bit-cell resampling when reading a marker
   cell_margin: 0.3               # share of each cell's edge ignored when reading it
   roi_tracking: true             # between full-frame searches, search around known robots only
-  full_search_every: 15          # frames
+  full_search_period_s: 1.0      # a full-frame search at least this often, s
   roi_margin_px: 12
+  second_pass: true              # missed robots: their window again, upscaled, more thresholds
+  second_pass_upscale: 3
+  second_pass_win_min: 5         # px of the upscaled window
+  second_pass_win_max: 35
 
 tracking:
   max_speed_mps: 0.3             # faster apparent motion is a rejected jump (robots: ~0.05 m/s)
   jump_tolerance_m: 0.01         # measurement slack added to the speed bound
   max_age_s: 1.0                 # poses older than this are not reported
   reacquire_frames: 5            # consistent rejected frames that move a track
+  confirm_frames: 2              # consistent reads before a new track is reported

@@ -107,7 +107,8 @@ def test_lens_distortion_is_removed_with_a_calibration_file(cfg, rng, tmp_path):
 
 def test_roi_tracking_follows_moving_robots(cfg, gray_camera, rng):
     cam = gray_camera
-    trk = ArenaTracker(cfg, cam.calibration)
+    c = replace(cfg, detection=replace(cfg.detection, full_search_period_s=0.5))
+    trk = ArenaTracker(c, cam.calibration)
     poses = random_poses(5, rng, min_separation_m=0.06)
     full, found, err = [], 0, []
     for k in range(31):
@@ -118,14 +119,15 @@ def test_roi_tracking_follows_moving_robots(cfg, gray_camera, rng):
         err += p
         assert result.rejected == 0
         poses = move_poses(poses, 1 / 30, 0.05, rng)
-    # a full search on the first frame and every full_search_every-th frame after it
+    # a full search on the first frame and every 0.5 s (15 frames at 30 fps) after it
     assert [k for k, f in enumerate(full) if f] == [0, 15, 30]
     assert found >= 0.97 * 31 * 5 and np.max(err) <= 5.0
 
 
 def test_an_impossible_jump_is_rejected_and_counted(cfg, gray_camera, rng):
     cam = gray_camera
-    c = replace(cfg, detection=replace(cfg.detection, roi_tracking=False))
+    c = replace(cfg, detection=replace(cfg.detection, roi_tracking=False),
+                tracking=replace(cfg.tracking, confirm_frames=1))
     trk = ArenaTracker(c, cam.calibration)
     poses = np.array([[0.2, 0.2, 0.0], [0.5, 0.5, 1.0], [0.8, 0.3, 2.0], [0.3, 0.8, -1.0],
                       [0.7, 0.7, 3.0]])
@@ -167,7 +169,7 @@ def test_default_config_is_the_one_rendered(cfg):
 
 def test_after_a_gap_in_the_frames_the_whole_frame_is_searched(cfg, gray_camera, rng):
     # every track older than max_age_s leaves no window to search: the next frame is searched
-    # whole (not only at the next full_search_every-th frame), so the robots are found at once
+    # whole (not only at the next periodic full search), so the robots are found at once
     trk = ArenaTracker(cfg, gray_camera.calibration)
     poses = random_poses(5, rng)
     frame = gray_camera.render(poses, rng)

@@ -16,7 +16,9 @@ from swarm_tracker.core.tracking import (
     TrackerStats,
 )
 
-P = TrackingParams(max_speed_mps=0.3, jump_tolerance_m=0.01, max_age_s=1.0, reacquire_frames=3)
+# continuity on its own: a first read is a track at once (confirmation: test_confirmation.py)
+P = TrackingParams(max_speed_mps=0.3, jump_tolerance_m=0.01, max_age_s=1.0, reacquire_frames=3,
+                   confirm_frames=1)
 
 
 def m(robot, x, y, yaw=0.0):

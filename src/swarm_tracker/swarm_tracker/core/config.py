@@ -185,19 +185,34 @@ class CameraParams:
 
 @dataclass(frozen=True)
 class DetectionParams:
-    """ArUco detection settings.
+    """ArUco detection settings (their measured effect: docs/tracking.md).
 
     ``corner_refinement``: 'none' | 'subpix' | 'contour' (OpenCV CORNER_REFINE_*).
     ``adaptive_win_min/max/step``: adaptive-threshold window sizes (px, odd); one window when
-    min == max. ``min_marker_perimeter_px``: smallest marker perimeter searched (px).
-    ``roi_tracking``: between full-frame searches, search only windows around the last known
-    image positions of the markers; ``full_search_every``: a full-frame search every N frames
-    (and whenever an expected marker was not found); ``roi_margin_px``: margin added around the
-    marker's predicted extent. ``error_correction_rate``: OpenCV errorCorrectionRate (lower =
-    fewer bit errors corrected, fewer false ids). ``pixels_per_cell``, ``cell_margin``: OpenCV
-    perspectiveRemovePixelPerCell / perspectiveRemoveIgnoredMarginPerCell, how finely each bit
-    cell is resampled and how much of its edge is ignored when reading it (8 and 0.3 read
-    blurred 3-4 px cells far better than OpenCV's 4 and 0.13).
+    min == max. ``adaptive_constant``: subtracted from the window mean before thresholding.
+    ``min_marker_perimeter_px``: smallest marker perimeter searched (px).
+    ``linear_gamma``: the exponent of the camera's tone curve, undone (grey ** gamma, by a
+    look-up table) before detection, so that blur spreads black and white edges alike and the
+    threshold lies half-way between ink and paper; 1.0 = frames used as they come. Webcams
+    encode about like sRGB: 2.2.
+    ``roster_dictionary``: decode against a dictionary of only the configured corner and robot
+    markers (their bits taken from ``dictionary``; ids reported unchanged). Its minimum
+    Hamming distance d is larger than the full dictionary's, so it can correct
+    ``(d - 1) // 2`` bits instead of the full dictionary's ``maxCorrectionBits`` (1 for
+    DICT_4X4_50); markers of other ids are then not reported (``unknown_ids`` stays empty).
+    ``error_correction_rate``: OpenCV errorCorrectionRate: a read is accepted when at most
+    ``int(maxCorrectionBits * rate)`` bits differ from a dictionary marker. With DICT_4X4_50
+    (maxCorrectionBits 1) any rate below 1.0 corrects nothing: 0.6 gives int(0.6) = 0.
+    ``pixels_per_cell``, ``cell_margin``: OpenCV perspectiveRemovePixelPerCell /
+    perspectiveRemoveIgnoredMarginPerCell, how finely each bit cell is resampled and how much
+    of its edge is ignored when reading it.
+    ``roi_tracking``: between full-frame searches, search only windows around every tracked
+    robot's last image position (including robots missed since), grown by how far it may have
+    driven; ``full_search_period_s``: a full-frame search at least this often (s of frame time);
+    ``roi_margin_px``: margin added around the marker's predicted extent.
+    ``second_pass``: search the window of every tracked robot that the first pass missed once
+    more, upscaled ``second_pass_upscale`` times (cubic) with adaptive-threshold windows
+    ``second_pass_win_min..max`` (step 10, px of the upscaled window).
     """
 
     corner_refinement: str = 'contour'
@@ -206,12 +221,18 @@ class DetectionParams:
     adaptive_win_step: int = 10
     adaptive_constant: float = 7.0
     min_marker_perimeter_px: float = 40.0
-    error_correction_rate: float = 0.6
+    linear_gamma: float = 2.2
+    roster_dictionary: bool = True
+    error_correction_rate: float = 1.0
     pixels_per_cell: int = 8
     cell_margin: float = 0.3
     roi_tracking: bool = True
-    full_search_every: int = 15
+    full_search_period_s: float = 1.0
     roi_margin_px: int = 12
+    second_pass: bool = True
+    second_pass_upscale: int = 3
+    second_pass_win_min: int = 5
+    second_pass_win_max: int = 35
 
     def __post_init__(self) -> None:
         if self.corner_refinement not in CORNER_REFINEMENTS:
@@ -222,13 +243,19 @@ class DetectionParams:
         _check_int('adaptive_win_step', self.adaptive_win_step, 1, 255)
         _check_range('adaptive_constant', self.adaptive_constant, -255.0, 255.0)
         _check_range('min_marker_perimeter_px', self.min_marker_perimeter_px, 8.0, 1e5)
+        _check_range('linear_gamma', self.linear_gamma, 0.2, 5.0)
+        for name in ('roster_dictionary', 'roi_tracking', 'second_pass'):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f'{name}={getattr(self, name)!r} is not allowed: must be a bool')
         _check_range('error_correction_rate', self.error_correction_rate, 0.0, 1.0)
         _check_int('pixels_per_cell', self.pixels_per_cell, 1, 100)
         _check_range('cell_margin', self.cell_margin, 0.0, 0.5, hi_open=True)
-        if not isinstance(self.roi_tracking, bool):
-            raise ValueError(f'roi_tracking={self.roi_tracking!r} is not allowed: must be a bool')
-        _check_int('full_search_every', self.full_search_every, 1, 100000)
+        _check_range('full_search_period_s', self.full_search_period_s, 0.0, 1e6)
         _check_int('roi_margin_px', self.roi_margin_px, 0, 10000)
+        _check_int('second_pass_upscale', self.second_pass_upscale, 1, 8)
+        _check_int('second_pass_win_min', self.second_pass_win_min, 3, 255)
+        _check_int('second_pass_win_max', self.second_pass_win_max, self.second_pass_win_min,
+                   255)
 
 
 @dataclass(frozen=True)
@@ -238,20 +265,25 @@ class TrackingParams:
     A measurement that would need a speed above ``max_speed_mps`` (plus ``jump_tolerance_m`` of
     measurement slack) since the robot's last accepted pose is rejected and counted. After
     ``reacquire_frames`` consecutive rejected measurements that agree with each other, the
-    track jumps to them (a robot carried by hand, a wrong first fix). A pose older than
-    ``max_age_s`` is dropped. The paper's robots drive at ~0.05 m/s.
+    track jumps to them (a robot carried by hand). A robot without a track is reported only
+    once ``confirm_frames`` reads in a row agree (same marker, each within the speed bound of
+    the one before): one misread id never becomes a track. A pose older than ``max_age_s`` is
+    dropped; a pose not measured in the latest frame is reported as stale (``detected``
+    False, with its own stamp and age). The paper's robots drive at ~0.05 m/s.
     """
 
     max_speed_mps: float = 0.3
     jump_tolerance_m: float = 0.01
     max_age_s: float = 1.0
     reacquire_frames: int = 5
+    confirm_frames: int = 2
 
     def __post_init__(self) -> None:
         _check_range('max_speed_mps', self.max_speed_mps, 0.0, 100.0, lo_open=True)
         _check_range('jump_tolerance_m', self.jump_tolerance_m, 0.0, 10.0)
         _check_range('max_age_s', self.max_age_s, 0.0, 1e6, lo_open=True)
         _check_int('reacquire_frames', self.reacquire_frames, 1, 100000)
+        _check_int('confirm_frames', self.confirm_frames, 1, 100000)
 
 
 @dataclass(frozen=True)

@@ -3,13 +3,19 @@
 ``ArenaTracker.process(frame, t)`` is the whole tracker for one frame; ``camera_node`` and
 ``swarm-analysis track`` only feed it frames and times.
 
-Search strategy (``config.detection``): a full-frame search on the first frame, every
-``full_search_every`` frames, while no homography is known, and whenever no robot has a recent
-enough pose to put a window around (after a gap in the frames); in between (``roi_tracking``)
-only windows around each robot's last image position, grown by how far it may have driven since
-(``max_speed_mps``). The camera is fixed, so the homography is refitted at each full search
-(from the corner markers seen then) and kept in between. A robot that is lost from its window is
-found again at the next full search.
+Search strategy (``config.detection``): a full-frame search on the first frame, whenever
+``full_search_period_s`` of frame time have passed since the last one, while no homography is
+known, and whenever no robot has a recent enough pose to put a window around (after a gap in
+the frames); in between (``roi_tracking``) only windows around every tracked robot's last image
+position (confirmed or tentative, found in the latest frame or missed since, up to
+``max_age_s``), grown by how far it may have driven since (``max_speed_mps``). The camera is
+fixed, so the homography is refitted at each full search (from the corner markers seen then)
+and kept in between. A robot never seen, or lost for longer than ``max_age_s``, is found by
+the next full search, at most ``full_search_period_s`` later.
+
+Second pass (``second_pass``): the window of every tracked robot whose marker the first pass
+did not find is searched again, upscaled, with several threshold windows
+(``MarkerDetector.detect_hard``); only the missed robots' ids are taken from it.
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ class FrameResult:
         homography: the floor homography in use (None until the corners were seen).
         full_search: whether the whole frame was searched.
         rejected: measurements rejected as impossible jumps in this frame.
+        second_pass: robots found only by the second pass in this frame.
         unknown_ids: ids found that are neither corner nor robot markers.
         duplicates: robot ids seen more than once (the one nearest the track was kept).
     """
@@ -52,6 +59,7 @@ class FrameResult:
     rejected: int = 0
     unknown_ids: tuple[int, ...] = ()
     duplicates: int = 0
+    second_pass: tuple[int, ...] = ()
 
     @property
     def detected_robots(self) -> tuple[int, ...]:
@@ -83,14 +91,16 @@ class ArenaTracker:
 
     def __post_init__(self) -> None:
         cfg = self.config
-        self.detector = MarkerDetector(cfg.dictionary, cfg.detection)
+        ids = [m.id for m in cfg.corner_markers.markers] + [m for _, m in cfg.robot_markers.ids]
+        self.detector = MarkerDetector(cfg.dictionary, cfg.detection, ids)
         self.tracker = PoseTracker(cfg.robot_numbers, cfg.tracking, cfg.arena)
         self._robot_of = cfg.robot_markers.robot_of_marker
+        self._marker_of = dict(cfg.robot_markers.ids)
         self._corner_ids = {m.id for m in cfg.corner_markers.markers}
         self._size: tuple[int, int] | None = None
         self._calib: CameraCalibration | None = None
         self.homography: ArenaHomography | None = None
-        self._frames_since_full = 0
+        self._t_full: float | None = None
         self._seen: dict[int, _Seen] = {}
         self.frames = 0
 
@@ -127,10 +137,12 @@ class ArenaTracker:
         return self.homography is not None and self.homography.knows_heights
 
     # ------------------------------------------------------------------ one frame
-    def _rois(self, t: float, width: int, height: int) -> list[tuple[int, int, int, int]]:
+    def _rois(self, t: float, width: int,
+              height: int) -> dict[int, tuple[int, int, int, int]]:
+        """Robot -> search window, for every tracked robot seen within ``max_age_s``."""
         p = self.config.tracking
         margin = self.config.detection.roi_margin_px
-        rois = []
+        rois = {}
         cap = max(width, height) // 4
         for robot, s in self._seen.items():
             dt = t - s.t
@@ -145,6 +157,30 @@ class ArenaTracker:
             half = s.radius + grow + margin
             half = min(int(math.ceil(half / 8.0)) * 8, cap)
             cx, cy = int(round(s.centre[0])), int(round(s.centre[1]))
+            rois[robot] = (cx - half, cy - half, cx + half, cy + half)
+        return rois
+
+    def _candidate_rois(self, width: int,
+                        height: int) -> list[tuple[int, int, int, int]]:
+        """Windows around the undecoded squares of the last full search that could be robot
+        markers (perimeter within a factor 2 of the expected one, at most 64)."""
+        cand = self.detector.rejected
+        if not len(cand):
+            return []
+        per = np.sum(np.linalg.norm(cand - np.roll(cand, 1, axis=1), axis=2), axis=1)
+        if self.homography is not None:
+            c = self.config.arena.size_m / 2
+            expect = 4 * self.config.robot_markers.size_m * self.homography.px_per_m(
+                c, c, self.config.robot_markers.height_m)
+            ok = (per > expect / 2) & (per < expect * 2)
+        else:
+            ok = per >= self.config.detection.min_marker_perimeter_px
+        margin = self.config.detection.roi_margin_px
+        rois = []
+        for c in cand[ok][:64]:
+            centre = c.mean(axis=0)
+            half = int(math.ceil(np.max(np.linalg.norm(c - centre, axis=1)))) + margin
+            cx, cy = int(round(centre[0])), int(round(centre[1]))
             rois.append((cx - half, cy - half, cx + half, cy + half))
         return rois
 
@@ -154,18 +190,37 @@ class ArenaTracker:
         height, width = gray.shape[:2]
         calib = self._frame_calibration(width, height)
         det_cfg = self.config.detection
-        full = (not det_cfg.roi_tracking or self.homography is None
-                or self._frames_since_full + 1 >= det_cfg.full_search_every)
-        rois = [] if full else self._rois(t, width, height)
+        full = (not det_cfg.roi_tracking or self.homography is None or self._t_full is None
+                or t < self._t_full or t - self._t_full >= det_cfg.full_search_period_s)
+        windows = self._rois(t, width, height)
         # no window to search (every track older than max_age_s, e.g. after a gap in the
         # frames): search the whole frame rather than nothing
-        full = full or not rois
+        full = full or not windows
         if full:
             det = self.detector.detect(gray)
-            self._frames_since_full = 0
+            self._t_full = t
         else:
-            det = self.detector.detect_rois(gray, rois)
-            self._frames_since_full += 1
+            det = self.detector.detect_rois(gray, list(windows.values()))
+        second: tuple[int, ...] = ()
+        if det_cfg.second_pass:
+            found = {int(i) for i in det.ids}
+            missed = {r: roi for r, roi in windows.items() if self._marker_of[r] not in found}
+            wanted = {self._marker_of[r] for r in missed}
+            rois = list(missed.values())
+            untracked = [m for r, m in self._marker_of.items()
+                         if r not in windows and m not in found]
+            if full and untracked:
+                # robots without a track: squares the full search found but could not read
+                rois += self._candidate_rois(width, height)
+                wanted |= set(untracked)
+            if rois:
+                extra = self.detector.detect_hard(gray, rois, wanted)
+                keep = np.array([int(i) in wanted for i in extra.ids], bool)
+                if keep.any():
+                    extra = extra.select(keep)
+                    second = tuple(sorted({self._robot_of[int(i)] for i in extra.ids}))
+                    det = Detections(np.concatenate([det.ids, extra.ids]),
+                                     np.concatenate([det.corners, extra.corners]))
         self.frames += 1
         und = undistort_points(det.corners, calib) if calib is not None else det.corners
         if full:
@@ -180,14 +235,15 @@ class ArenaTracker:
         before = self.tracker.rejected_jumps
         poses = self.tracker.update(t, meas)
         rejected = self.tracker.rejected_jumps - before
-        for pose in poses:
-            if pose.detected:
-                c = det.corners[rows[pose.robot]]
+        for robot, k in rows.items():
+            last = self.tracker.last_seen(robot)
+            if last is not None and last[1] == t:        # accepted, or a tentative read
+                c = det.corners[k]
                 centre = c.mean(axis=0)
-                self._seen[pose.robot] = _Seen(
+                self._seen[robot] = _Seen(
                     centre, float(np.max(np.linalg.norm(c - centre, axis=1))), t)
         return FrameResult(t, poses, meas, det, self.homography, full, rejected, unknown,
-                           duplicates)
+                           duplicates, second)
 
     def _measure(self, det: Detections,
                  und: np.ndarray) -> tuple[dict[int, Measurement], dict[int, int], int]:

@@ -9,8 +9,14 @@ handed in: no clock is read here) and keeps, per robot, the last accepted pose a
 - Rejected measurements that agree with each other (each within the speed bound of the
   previous one) for ``reacquire_frames`` frames in a row move the track there: a robot carried by
   hand, or a wrong first fix, is re-acquired instead of being lost for good.
-- Every reported pose carries its ``age_s`` (t minus the time of its measurement); poses older
-  than ``max_age_s`` are not reported, but the last pose is kept for the jump check.
+- A robot without a track gets a tentative one; it is reported only after
+  ``confirm_frames`` reads in a row that agree (each within the speed bound of the one
+  before). A single misread id, wherever it lands, therefore never becomes a reported pose.
+- Every reported pose carries its ``stamp`` (the time of the frame it was measured in), its
+  ``age_s`` (t minus that stamp) and ``detected``: True only when it was measured in the frame
+  at ``t``; a pose carried over from an earlier frame is stale (``detected`` False) and says
+  so. Poses older than ``max_age_s`` are not reported, but the last pose is kept for the jump
+  check.
 """
 
 from __future__ import annotations
@@ -39,8 +45,8 @@ class Measurement:
 class TrackedPose:
     """A robot's current pose estimate.
 
-    ``stamp`` is the time of the measurement it comes from, ``age_s`` = now - stamp,
-    ``detected`` whether it was measured in the latest frame; ``column``/``row`` the tile under
+    ``stamp`` is the time of the frame it was measured in, ``age_s`` = now - stamp,
+    ``detected`` whether it was measured in the latest frame (False: stale, carried over); ``column``/``row`` the tile under
     it (world.txt convention), ``on_arena`` False when (x, y) is off the tiles.
     """
 
@@ -65,6 +71,8 @@ class _Track:
     cand_stamp: float = 0.0
     cand_count: int = 0
     rejected: int = 0
+    confirmed: bool = False
+    reads: int = 1
 
 
 def _dist(a: Measurement, b: Measurement) -> float:
@@ -87,6 +95,7 @@ class PoseTracker:
         self.arena = arena or ArenaParams()
         self._tracks: dict[int, _Track] = {}
         self.rejected_jumps = 0
+        self.unconfirmed_restarts = 0
         self.stale_frames = 0
         self._t_last: float | None = None
 
@@ -99,6 +108,7 @@ class PoseTracker:
         """Forget all tracks and counters."""
         self._tracks.clear()
         self.rejected_jumps = 0
+        self.unconfirmed_restarts = 0
         self.stale_frames = 0
         self._t_last = None
 
@@ -126,9 +136,19 @@ class PoseTracker:
 
     def _accept(self, robot: int, m: Measurement, t: float) -> bool:
         tr = self._tracks.get(robot)
+        need = self.params.confirm_frames
         if tr is None:
-            self._tracks[robot] = _Track(m, t)
-            return True
+            tr = self._tracks[robot] = _Track(m, t, confirmed=need <= 1)
+            return tr.confirmed
+        if not tr.confirmed:
+            # tentative: consecutive agreeing reads confirm it, a disagreeing one restarts it
+            agree = _dist(m, tr.meas) <= self._allowed(t - tr.stamp)
+            tr.reads = tr.reads + 1 if agree else 1
+            tr.meas, tr.stamp = m, t
+            tr.confirmed = tr.reads >= need
+            if not agree:
+                self.unconfirmed_restarts += 1
+            return tr.confirmed
         if _dist(m, tr.meas) <= self._allowed(t - tr.stamp):
             tr.meas, tr.stamp = m, t
             tr.cand, tr.cand_count = None, 0
@@ -153,7 +173,7 @@ class PoseTracker:
         out = []
         for robot in self.robots:
             tr = self._tracks.get(robot)
-            if tr is None:
+            if tr is None or not tr.confirmed:
                 continue
             age = max(t - tr.stamp, 0.0)
             if age > self.params.max_age_s:
@@ -165,7 +185,8 @@ class PoseTracker:
         return out
 
     def last_seen(self, robot: int) -> tuple[Measurement, float] | None:
-        """(last accepted measurement, its time) of a robot, or None if never seen."""
+        """(last accepted measurement, its time) of a robot (confirmed or tentative), or None
+        if never seen."""
         tr = self._tracks.get(robot)
         return None if tr is None else (tr.meas, tr.stamp)
 
