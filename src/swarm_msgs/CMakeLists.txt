@@ -17,6 +17,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SampleWindow.msg"
   "msg/StepAck.msg"
   "msg/StepSync.msg"
+  "msg/TrackedPose.msg"
+  "msg/TrackedPoses.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

@@ -18,11 +18,27 @@ Subscriptions:
         config file's camera.focal_px apply). Frames are skipped until the first one arrives;
         a changed one replaces the calibration (the homography is refitted).
 
+Frame times (the stamps of everything published for a frame): image topic, the image's header
+stamp (the node clock if it is zero); video file, ``file_start_time_s`` + the frame's time in
+the file (its container timestamp, CAP_PROP_POS_MSEC; index / frame rate where the container
+gives none, counted in diagnostics ``stamp_fallbacks``); device, the node clock when the frame
+was grabbed (before decoding).
+
+At start (and on an all-zero camera_info K) a warning says when the camera runs without
+intrinsics, or with only focal_px, and the position error that costs (measured on the test
+renderer: core.calibration.ERROR_NO_INTRINSICS_MM, ERROR_FOCAL_ONLY_MM).
+
 Publications (QoS qos.POSES: reliable, depth 10, unless noted):
     /tracker/poses (geometry_msgs/PoseArray): after every frame, one pose per configured robot
         in ascending robot number (the order of ``robot_markers.ids``); position x, y in arena
-        metres (z = 0), orientation = yaw about +z. A robot without a pose younger than
-        ``max_age_s`` has NaN position and orientation. frame_id = ``frame_id``.
+        metres (z = 0), orientation = yaw about +z; stamp = the frame time. Only poses
+        measured in this frame: a robot not measured in it (missed, not yet confirmed, or
+        gone) has NaN position and orientation; an older pose is never republished here.
+        frame_id = ``frame_id``.
+    /tracker/tracks (swarm_msgs/TrackedPoses): after every frame, every confirmed track younger
+        than ``max_age_s``, each with its own capture stamp, age_s and stale flag (true: not
+        measured in this frame, the last measured pose); with stale_poses 'omit' only those
+        measured in this frame. Same header as /tracker/poses.
     /robot_<i>/pose_tracked (geometry_msgs/PoseStamped): robot number i, whenever its marker
         was measured and accepted in a frame; stamp = the frame time.
     /tracker/diagnostics (diagnostic_msgs/DiagnosticArray, QoS qos.DIAGNOSTICS): every
@@ -31,7 +47,8 @@ Publications (QoS qos.POSES: reliable, depth 10, unless noted):
         frames, unknown_ids (total), homography (ok / missing), homography_rms_px,
         heights_corrected, camera_info (unused / waiting / received), frames_skipped (frames
         dropped while waiting for camera_info), and per robot age_s; level STALE without
-        frames for 2 s, ERROR without a homography, WARN below 50 % detection, else OK.
+        frames for 2 s, ERROR without a homography, WARN below 50 % detection, else OK;
+        for device and file sources also read_failures and stamp_fallbacks.
 
 Parameters (read-only unless noted):
     source (string, 'topic'): 'topic' | 'device' | 'file'.
@@ -41,6 +58,9 @@ Parameters (read-only unless noted):
     video_file (string, ''): for source 'file'.
     file_fps (double, 0.0 Hz, [0, 1000]): pace of a video file, 0 = its own frame rate.
     loop_file (bool, false): restart the file at its end.
+    file_start_time_s (double, 0.0 s, [0, 1e10]): the stamp of a video file's time 0.
+    stale_poses (string, 'flag'): 'flag' | 'omit': robots not measured in a frame are on
+        /tracker/tracks with stale = true, or left out.
     config_file (string, ''): tracker/arena YAML; '' = the packaged config/arena.yaml.
     calibration_file (string, ''): camera calibration (ROS camera_calibration YAML or OpenCV
         FileStorage); enables undistortion and the marker-height correction.
@@ -54,7 +74,8 @@ Parameters (read-only unless noted):
     poll_rate_hz (double, 100.0 Hz, [1, 1000]): how often the reader thread's frame is polled.
     diagnostics_period_s (double, 1.0 s, [0.1, 60]).
     max_speed_mps (double, m/s, (0, 100]), jump_tolerance_m (double, m, [0, 10]),
-    max_age_s (double, s, (0, 1e6]), reacquire_frames (int, [1, 100000]): tracking
+    max_age_s (double, s, (0, 1e6]), reacquire_frames (int, [1, 100000]), confirm_frames
+        (int, [1, 100000]; consistent reads before a new track is published): tracking
         continuity; defaults from the config file; changeable at run time (validated).
 """
 
@@ -83,9 +104,14 @@ from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.time import Time
 from sensor_msgs.msg import CameraInfo, Image
+from swarm_msgs.msg import TrackedPose, TrackedPoses
 
 from swarm_tracker import qos
-from swarm_tracker.core.calibration import calibration_from_camera_info, load_calibration
+from swarm_tracker.core.calibration import (
+    calibration_from_camera_info,
+    intrinsics_warning,
+    load_calibration,
+)
 from swarm_tracker.core.config import CameraParams, load_config, TrackingParams
 from swarm_tracker.core.image import image_to_gray
 from swarm_tracker.core.pipeline import ArenaTracker, FrameResult
@@ -93,8 +119,9 @@ from swarm_tracker.core.pose import yaw_to_quaternion
 from swarm_tracker.core.tracking import health, TrackerStats
 
 SOURCES = ('topic', 'device', 'file')
-TRACKING_KEYS = ('max_speed_mps', 'jump_tolerance_m', 'max_age_s', 'reacquire_frames')
-
+STALE_POLICIES = ('flag', 'omit')
+TRACKING_KEYS = ('max_speed_mps', 'jump_tolerance_m', 'max_age_s', 'reacquire_frames',
+                 'confirm_frames')
 
 def _float_range(lo: float, hi: float) -> list[FloatingPointRange]:
     return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
@@ -104,13 +131,17 @@ class _Reader(threading.Thread):
     """Reads a cv2.VideoCapture off the executor; keeps only the newest frame."""
 
     def __init__(self, cap: cv2.VideoCapture, is_file: bool, pace_fps: float, file_fps: float,
-                 loop: bool, stamp):
+                 loop: bool, stamp, file_start_s: float = 0.0):
         super().__init__(daemon=True, name='camera_node-reader')
         self._cap = cap
         self._is_file = is_file
         self._period = 1.0 / pace_fps if pace_fps > 0 else 0.0
         self._file_fps = file_fps
-        self._index = 0              # file frames read (the frame time is index / file_fps)
+        self._index = 0              # file frames read
+        self._file_start = file_start_s
+        self._loop_offset = 0.0      # s of video time before the current pass of a looped file
+        self._last_pos: float | None = None
+        self.stamp_fallbacks = 0     # file frames without a usable container timestamp
         self._loop = loop
         self._stamp = stamp          # the node clock (s), for frame stamps
         self._lock = threading.Lock()
@@ -126,7 +157,11 @@ class _Reader(threading.Thread):
         self._consumed.set()
 
     def take(self) -> tuple[np.ndarray, float, float] | None:
-        """(frame, frame time s, capture stamp s) if a new frame is waiting, else None."""
+        """(frame, frame time s, capture stamp s) if a new frame is waiting, else None.
+
+        For a file both are ``file_start_time_s`` + the frame's time in the video
+        (CAP_PROP_POS_MSEC; after a loop, plus the length of the passes before); for a
+        device, the node clock when the frame was grabbed."""
         with self._lock:
             item, self._frame = self._frame, None
         if item is not None:
@@ -148,10 +183,17 @@ class _Reader(threading.Thread):
                 elif next_t > now:
                     self._halt.wait(next_t - now)
                 next_t += self._period
-            ok, frame = self._cap.read()
+            ok = self._cap.grab()
+            # devices: the capture time is when grab() returned (before decoding)
+            stamp = None if self._is_file else self._stamp()
+            pos = self._cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0 if self._is_file else 0.0
+            if ok:
+                ok, frame = self._cap.retrieve()
             if not ok:
                 if self._is_file and self._loop and self._index > 0:
                     self._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+                    self._loop_offset += (self._last_pos or 0.0) + 1.0 / self._file_fps
+                    self._last_pos = None
                     continue
                 if self._is_file:
                     self.finished = True
@@ -159,8 +201,16 @@ class _Reader(threading.Thread):
                 self.failures += 1
                 self._halt.wait(0.05)
                 continue
-            stamp = self._stamp()
-            t = self._index / self._file_fps if self._is_file else stamp
+            if self._is_file:
+                # the frame's time in the file (its container timestamp), else index / fps
+                if not math.isfinite(pos) or pos < 0 or (self._last_pos is not None
+                                                          and pos <= self._last_pos):
+                    self.stamp_fallbacks += 1
+                    pos = (self._last_pos + 1.0 / self._file_fps if self._last_pos is not None
+                           else 0.0)
+                self._last_pos = pos
+                stamp = self._file_start + self._loop_offset + pos
+            t = stamp
             self._index += 1
             with self._lock:
                 self._frame = (frame, t, stamp)
@@ -195,6 +245,12 @@ class CameraNode(Node):
         file_fps = declare('file_fps', 0.0, 'video file pace, Hz (0 = its own rate)', T.DOUBLE,
                            floating_point_range=_float_range(0.0, 1000.0))
         loop_file = declare('loop_file', False, 'restart the video file at its end', T.BOOL)
+        file_start = declare('file_start_time_s', 0.0,
+                             'stamp of a video file\'s time 0, s (stamps = this + frame time)',
+                             T.DOUBLE, floating_point_range=_float_range(0.0, 1e10))
+        stale = declare('stale_poses', 'flag',
+                        "robots not measured in a frame, on /tracker/tracks: 'flag' | 'omit'",
+                        T.STRING)
         config_file = declare('config_file', '',
                               "tracker/arena YAML ('' = packaged config/arena.yaml)", T.STRING)
         calibration_file = declare('calibration_file', '',
@@ -212,6 +268,11 @@ class CameraNode(Node):
                          floating_point_range=_float_range(0.1, 60.0))
         if source not in SOURCES:
             raise ValueError(f'source={source!r} is not allowed: must be one of {SOURCES}')
+        if stale not in STALE_POLICIES:
+            raise ValueError(f'stale_poses={stale!r} is not allowed: must be one of '
+                             f'{STALE_POLICIES}')
+        self._omit_stale = stale == 'omit'
+        self._file_start = file_start
 
         cfg = load_config(config_file or None)
         if focal_px > 0:
@@ -225,6 +286,9 @@ class CameraNode(Node):
                 read_only=False, floating_point_range=_float_range(1e-6, 1e6))
         declare('reacquire_frames', tp.reacquire_frames,
                 'consistent rejected frames that move a track', T.INTEGER, read_only=False,
+                integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)])
+        declare('confirm_frames', tp.confirm_frames,
+                'consistent reads before a new track is published', T.INTEGER, read_only=False,
                 integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)])
         tracking = TrackingParams(**{k: self.get_parameter(k).value for k in TRACKING_KEYS})
         calib = load_calibration(calibration_file) if calibration_file else None
@@ -242,6 +306,7 @@ class CameraNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._pub_poses = self.create_publisher(PoseArray, '/tracker/poses', qos.POSES)
+        self._pub_tracks = self.create_publisher(TrackedPoses, '/tracker/tracks', qos.POSES)
         self._pub_robot = {r: self.create_publisher(PoseStamped, f'/robot_{r}/pose_tracked',
                                                     qos.POSES) for r in self._robots}
         self._pub_diag = self.create_publisher(DiagnosticArray, '/tracker/diagnostics',
@@ -264,6 +329,10 @@ class CameraNode(Node):
             f'calibration: {calibration_file or "none"}; heights corrected: '
             f'{calib is not None or cfg.camera.focal_px is not None}'
             + (f'; waiting for {info_topic}' if self._info_state == 'waiting' else ''))
+        if self._info_state != 'waiting':
+            warning = intrinsics_warning(calib is not None, cfg.camera.focal_px)
+            if warning:
+                self.get_logger().warning(warning)
 
     # ------------------------------------------------------------------ sources
     def _open_capture(self, source, device, video_file, cap_w, cap_h, file_fps, loop):
@@ -285,7 +354,7 @@ class CameraNode(Node):
         own = cap.get(cv2.CAP_PROP_FPS) if source == 'file' else 0.0
         own = own if own and own > 0 and math.isfinite(own) else 30.0
         reader = _Reader(cap, source == 'file', file_fps or own, own, loop,
-                         lambda: self.get_clock().now().nanoseconds * 1e-9)
+                         lambda: self.get_clock().now().nanoseconds * 1e-9, self._file_start)
         reader.start()
         return reader
 
@@ -301,6 +370,9 @@ class CameraNode(Node):
         self._info_key = key
         self._info_state = 'received'
         self._tracker.set_calibration(calib)
+        warning = intrinsics_warning(calib is not None, self._tracker.config.camera.focal_px)
+        if warning:
+            self.get_logger().warning(f'camera_info has an all-zero K: {warning}')
         self.get_logger().info(
             'camera_info: ' + ('uncalibrated (all-zero K)' if calib is None else
                                f'{msg.width}x{msg.height}, fx={msg.k[0]:.1f}, '
@@ -342,18 +414,38 @@ class CameraNode(Node):
         arr = PoseArray()
         arr.header.stamp = stamp
         arr.header.frame_id = self._frame_id
-        by_robot = {p.robot: p for p in result.poses}
+        # only poses measured in this frame; a stale one is never republished here
+        fresh = {p.robot: p for p in result.poses if p.detected}
         for r in self._robots:
-            p = by_robot.get(r)
+            p = fresh.get(r)
             arr.poses.append(self._pose(p.x, p.y, p.yaw) if p is not None
                              else self._pose(math.nan, math.nan, math.nan))
         self._pub_poses.publish(arr)
+        tracks = TrackedPoses()
+        tracks.header = arr.header
         for p in result.poses:
-            if p.detected:
-                msg = PoseStamped()
-                msg.header = arr.header
-                msg.pose = self._pose(p.x, p.y, p.yaw)
-                self._pub_robot[p.robot].publish(msg)
+            if p.detected or not self._omit_stale:
+                tracks.poses.append(self._tracked(p, stamp, t))
+        self._pub_tracks.publish(tracks)
+        for p in fresh.values():
+            msg = PoseStamped()
+            msg.header = arr.header
+            msg.pose = self._pose(p.x, p.y, p.yaw)
+            self._pub_robot[p.robot].publish(msg)
+
+    @staticmethod
+    def _tracked(p, frame_stamp, t: float) -> TrackedPose:
+        out = TrackedPose(robot_id=p.robot, marker_id=p.marker_id, x=float(p.x), y=float(p.y),
+                          yaw=float(p.yaw), age_s=float(p.age_s), stale=not p.detected,
+                          column=p.column, row=p.row, on_arena=p.on_arena)
+        if p.detected:
+            out.stamp = frame_stamp
+        else:
+            # the capture stamp of the frame it was measured in: this frame's minus its age
+            ns = (frame_stamp.sec * 1_000_000_000 + frame_stamp.nanosec
+                  - int(round(p.age_s * 1e9)))
+            out.stamp = Time(nanoseconds=max(ns, 0)).to_msg()
+        return out
 
     @staticmethod
     def _pose(x: float, y: float, yaw: float) -> Pose:
@@ -390,6 +482,7 @@ class CameraNode(Node):
         }
         if self._reader is not None:
             values['read_failures'] = str(self._reader.failures)
+            values['stamp_fallbacks'] = str(self._reader.stamp_fallbacks)
         ages = {p.robot: p.age_s for p in (self._last_result.poses if self._last_result else [])}
         for r in self._robots:
             values[f'robot_{r}_age_s'] = f'{ages[r]:.3f}' if r in ages else 'nan'

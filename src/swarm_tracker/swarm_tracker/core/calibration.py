@@ -281,3 +281,24 @@ def save_calibration(calib: CameraCalibration, path: str | Path,
                                     'data': [float(v) for v in d]},
     }
     Path(path).write_text(yaml.safe_dump(data, sort_keys=False))
+
+
+# Position error without intrinsics, measured on swarm_tracker.testing.webcam frames (1080p,
+# 1.65 m, k1 = -0.12; docs/tracking.md): mean / max mm.
+ERROR_NO_INTRINSICS_MM = (16.4, 19.5)
+ERROR_FOCAL_ONLY_MM = (6.8, 7.1)
+
+
+def intrinsics_warning(calibrated: bool, focal_px: float | None) -> str | None:
+    """The start-up warning for a camera without (full) intrinsics, or None when calibrated."""
+    if calibrated:
+        return None
+    if focal_px is None:
+        mean, worst = ERROR_NO_INTRINSICS_MM
+        return ('no camera intrinsics (no calibration_file, camera_info_topic or focal_px): '
+                'marker heights and lens distortion are not corrected; expected position '
+                f'error ~{mean:g} mm mean, {worst:g} mm max (measured on the test renderer)')
+    mean, worst = ERROR_FOCAL_ONLY_MM
+    return (f'only focal_px={focal_px:g} is known (no calibration_file or camera_info_topic): '
+            'lens distortion is not corrected; expected position error '
+            f'~{mean:g} mm mean, {worst:g} mm max with a webcam-like lens (test renderer)')
