@@ -104,8 +104,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.time import Time
 from sensor_msgs.msg import CameraInfo, Image
-from swarm_msgs.msg import TrackedPose, TrackedPoses
 
+from swarm_msgs.msg import TrackedPose, TrackedPoses
 from swarm_tracker import qos
 from swarm_tracker.core.calibration import (
     calibration_from_camera_info,
@@ -246,7 +246,7 @@ class CameraNode(Node):
                            floating_point_range=_float_range(0.0, 1000.0))
         loop_file = declare('loop_file', False, 'restart the video file at its end', T.BOOL)
         file_start = declare('file_start_time_s', 0.0,
-                             'stamp of a video file\'s time 0, s (stamps = this + frame time)',
+                             "stamp of a video file's time 0, s (stamps = this + frame time)",
                              T.DOUBLE, floating_point_range=_float_range(0.0, 1e10))
         stale = declare('stale_poses', 'flag',
                         "robots not measured in a frame, on /tracker/tracks: 'flag' | 'omit'",

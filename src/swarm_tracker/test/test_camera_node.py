@@ -14,6 +14,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 
+from swarm_msgs.msg import TrackedPoses  # noqa: E402
 from swarm_tracker import qos  # noqa: E402
 from swarm_tracker.camera_node import CameraNode  # noqa: E402
 from swarm_tracker.core.calibration import save_calibration  # noqa: E402
@@ -31,8 +32,10 @@ class _Graph:
         rclpy.init(context=self.ctx, domain_id=domain)
         self.node = CameraNode(context=self.ctx, parameter_overrides=overrides)
         self.helper = rclpy.create_node('camera_node_test', context=self.ctx)
-        self.poses, self.robot1, self.diag = [], [], []
+        self.poses, self.robot1, self.diag, self.tracks = [], [], [], []
         self.helper.create_subscription(PoseArray, '/tracker/poses', self.poses.append,
+                                        qos.POSES)
+        self.helper.create_subscription(TrackedPoses, '/tracker/tracks', self.tracks.append,
                                         qos.POSES)
         self.helper.create_subscription(PoseStamped, '/robot_1/pose_tracked',
                                         self.robot1.append, qos.POSES)
@@ -143,6 +146,62 @@ def test_video_file_source(gray_camera, rng, tmp_path, ros_domain):
             g.spin(0.05)
         assert len(g.poses) == 4                        # every frame of the file, no drops
         _check_pose_array(g.poses[-1], poses)
+    finally:
+        g.close()
+
+
+@pytest.mark.parametrize('stale_poses', ['flag', 'omit'])
+def test_video_stamps_are_frame_times_and_a_hidden_robot_is_stale(gray_camera, rng, tmp_path,
+                                                                   ros_domain, stale_poses):
+    # 9 frames at 7.5 fps; robot 2 is off the frames 3, 4, 5 (hidden for k = 3 frames)
+    fps, start, hidden = 7.5, 1000.0, (3, 4, 5)
+    video = tmp_path / 'hidden.avi'
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'FFV1'), fps, (1920, 1080))
+    assert writer.isOpened()
+    poses = random_poses(3, rng, min_separation_m=0.08)
+    for k in range(9):
+        rows = [0, 2] if k in hidden else [0, 1, 2]
+        frame = gray_camera.render(poses[rows], rng, robots=[[1, 2, 3][i] for i in rows])
+        writer.write(cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))
+    writer.release()
+    cal = tmp_path / 'cam.yaml'
+    save_calibration(gray_camera.calibration, cal)
+    g = _Graph(ros_domain, [Parameter('source', value='file'),
+                            Parameter('video_file', value=str(video)),
+                            Parameter('file_fps', value=30.0),
+                            Parameter('file_start_time_s', value=start),
+                            Parameter('stale_poses', value=stale_poses),
+                            Parameter('calibration_file', value=str(cal))])
+    try:
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and (len(g.poses) < 9 or len(g.tracks) < 9):
+            g.spin(0.05)
+        assert len(g.poses) == 9 and len(g.tracks) == 9
+        frame_time = [start + k / fps for k in range(9)]        # what the writer was given
+        for k, (arr, tracks) in enumerate(zip(g.poses, g.tracks)):
+            for stamp in (arr.header.stamp, tracks.header.stamp):
+                assert stamp.sec + stamp.nanosec * 1e-9 == pytest.approx(frame_time[k],
+                                                                         abs=1e-6)
+            x2 = arr.poses[1].position.x
+            by = {p.robot_id: p for p in tracks.poses}
+            if k == 0:
+                assert all(math.isnan(p.position.x) for p in arr.poses)   # not yet confirmed
+                assert not tracks.poses
+            elif k in hidden:
+                assert math.isnan(x2)                                # never republished
+                if stale_poses == 'omit':
+                    assert 2 not in by
+                else:
+                    p2 = by[2]
+                    assert p2.stale and p2.age_s == pytest.approx((k - 2) / fps, abs=1e-6)
+                    assert (p2.stamp.sec + p2.stamp.nanosec * 1e-9
+                            == pytest.approx(frame_time[2], abs=1e-6))
+                    assert math.hypot(p2.x - poses[1, 0], p2.y - poses[1, 1]) < 2e-3
+                assert not by[1].stale and by[1].age_s == 0.0
+            else:
+                assert math.hypot(x2 - poses[1, 0], arr.poses[1].position.y - poses[1, 1]) < 2e-3
+                assert not by[2].stale and by[2].stamp == arr.header.stamp
+        assert g.node._reader.stamp_fallbacks == 0           # every stamp from the container
     finally:
         g.close()
 

@@ -46,8 +46,9 @@ class TrackedPose:
     """A robot's current pose estimate.
 
     ``stamp`` is the time of the frame it was measured in, ``age_s`` = now - stamp,
-    ``detected`` whether it was measured in the latest frame (False: stale, carried over); ``column``/``row`` the tile under
-    it (world.txt convention), ``on_arena`` False when (x, y) is off the tiles.
+    ``detected`` whether it was measured in the latest frame (False: stale, carried over);
+    ``column``/``row`` the tile under it (world.txt convention), ``on_arena`` False when
+    (x, y) is off the tiles.
     """
 
     robot: int
