@@ -35,16 +35,17 @@ def test_track_video_to_csv(gray_camera, rng, tmp_path, capsys):
         rows = list(csv.reader(fh))
     assert rows[0] == REAL_HEADER + ['Yaw Rad', 'Tile Column', 'Tile Row']
     body = rows[1:]
-    assert len(body) == 6 * 5
+    # the first frame's reads are tentative (confirm_frames 2): rows from the second frame on
+    assert len(body) == 5 * 5
     marker_of = {1: 10, 2: 11, 3: 6, 4: 39, 5: 14}
     for i, row in enumerate(body):
-        frame, robot = i // 5, int(row[2])
+        frame, robot = i // 5 + 1, int(row[2])
         assert int(row[0]) == i and float(row[1]) == pytest.approx(frame / fps)
         assert robot == i % 5 + 1 and int(row[3]) == marker_of[robot]
         x, y, _ = truth[frame][robot - 1]
         assert math.hypot(float(row[4]) - x, float(row[5]) - y) < 2e-3
         assert (int(row[7]), int(row[8])) == (math.floor(x / 0.2), 4 - math.floor(y / 0.2))
-    assert '6 frames, 30 rows' in capsys.readouterr().err
+    assert '6 frames, 25 rows' in capsys.readouterr().err
 
 
 def test_track_reads_back_with_pandas_like_the_real_data(gray_camera, rng, tmp_path):
@@ -57,7 +58,7 @@ def test_track_reads_back_with_pandas_like_the_real_data(gray_camera, rng, tmp_p
     writer.release()
     out = tmp_path / 'poses.csv'
     assert main(['track', '--video', str(video), '--out', str(out), '--quiet',
-                 '--max-frames', '1']) == 0
+                 '--max-frames', '2']) == 0          # the second frame confirms the tracks
     ours = pd.read_csv(out, index_col=0)
     assert list(ours.columns) == REAL_HEADER[1:] and len(ours) == 5
     assert np.all((ours['X Meter'] > 0) & (ours['X Meter'] < 1))

@@ -37,7 +37,7 @@ def _before(cfg):
                    tracking=replace(cfg.tracking, confirm_frames=1))
 
 
-def _score(cfg, calib, seq):
+def _score(cfg, calib, seq, wrong_mm=20.0):
     trk = ArenaTracker(cfg, calib)
     found, wrong, err = 0, 0, []
     for t, frame, truth in seq:
@@ -47,7 +47,7 @@ def _score(cfg, calib, seq):
             if m is None:
                 continue
             e = 1000 * np.hypot(m.x - truth[i, 0], m.y - truth[i, 1])
-            if e > 20.0:
+            if e > wrong_mm:
                 wrong += 1
             else:
                 found += 1
@@ -75,8 +75,9 @@ def test_without_intrinsics_the_error_is_what_the_warning_says(cfg):
     seq = drive(cam, 6, 2.0, 0.05, np.random.default_rng(3))
     k, _, _ = cam.camera_info()
     _, _, calibrated = _score(cfg, CameraCalibration(*cam.camera_info()), seq)
-    _, _, none = _score(cfg, None, seq)
-    _, _, focal = _score(replace(cfg, camera=CameraParams(focal_px=float(k[0, 0]))), None, seq)
+    _, _, none = _score(cfg, None, seq, wrong_mm=100.0)
+    _, _, focal = _score(replace(cfg, camera=CameraParams(focal_px=float(k[0, 0]))), None, seq,
+                         wrong_mm=100.0)
     assert calibrated.mean() <= 0.5
     # the warning's figures (measured by benchmarks/bench_tracker.py --nuisances), to 30 %
     assert none.mean() == pytest.approx(ERROR_NO_INTRINSICS_MM[0], rel=0.3)
