@@ -50,6 +50,7 @@ detection:
   cell_margin: 0.3               # share of each cell's edge ignored when reading it
   roi_tracking: true             # between full-frame searches, search around known robots only
   full_search_period_s: 1.0      # a full-frame search at least this often, s
+  untracked_search_period_s: 0.2 # ... and this often while a configured robot has no track
   roi_margin_px: 12
   second_pass: true              # missed robots: their window again, upscaled, more thresholds
   second_pass_upscale: 3

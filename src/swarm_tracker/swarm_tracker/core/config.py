@@ -209,6 +209,8 @@ class DetectionParams:
     ``roi_tracking``: between full-frame searches, search only windows around every tracked
     robot's last image position (including robots missed since), grown by how far it may have
     driven; ``full_search_period_s``: a full-frame search at least this often (s of frame time);
+    ``untracked_search_period_s``: at least this often while a configured robot has no track
+    (never seen, or lost for longer than ``tracking.max_age_s``);
     ``roi_margin_px``: margin added around the marker's predicted extent.
     ``second_pass``: search the window of every tracked robot that the first pass missed once
     more, upscaled ``second_pass_upscale`` times (cubic) with adaptive-threshold windows
@@ -228,6 +230,7 @@ class DetectionParams:
     cell_margin: float = 0.3
     roi_tracking: bool = True
     full_search_period_s: float = 1.0
+    untracked_search_period_s: float = 0.2
     roi_margin_px: int = 12
     second_pass: bool = True
     second_pass_upscale: int = 3
@@ -251,6 +254,7 @@ class DetectionParams:
         _check_int('pixels_per_cell', self.pixels_per_cell, 1, 100)
         _check_range('cell_margin', self.cell_margin, 0.0, 0.5, hi_open=True)
         _check_range('full_search_period_s', self.full_search_period_s, 0.0, 1e6)
+        _check_range('untracked_search_period_s', self.untracked_search_period_s, 0.0, 1e6)
         _check_int('roi_margin_px', self.roi_margin_px, 0, 10000)
         _check_int('second_pass_upscale', self.second_pass_upscale, 1, 8)
         _check_int('second_pass_win_min', self.second_pass_win_min, 3, 255)

@@ -147,14 +147,17 @@ class MarkerDetector:
         """Bits actually corrected: int(maxCorrectionBits * error_correction_rate)."""
         return int(self._dict.maxCorrectionBits * self.params.error_correction_rate)
 
-    def _parameters(self, max_side: int, hard: bool,
+    def _parameters(self, max_side: int, mode: str,
                     constant: float) -> cv2.aruco.DetectorParameters:
         p = self.params
         d = cv2.aruco.DetectorParameters()
-        up = p.second_pass_upscale if hard else 1
-        if hard:
+        up = p.second_pass_upscale if mode == 'hard' else 1
+        if mode == 'hard':
             d.adaptiveThreshWinSizeMin = p.second_pass_win_min
             d.adaptiveThreshWinSizeMax = p.second_pass_win_max
+            d.adaptiveThreshWinSizeStep = 10
+        elif mode == 'wide':
+            d.adaptiveThreshWinSizeMin, d.adaptiveThreshWinSizeMax = 5, 25
             d.adaptiveThreshWinSizeStep = 10
         else:
             d.adaptiveThreshWinSizeMin = p.adaptive_win_min
@@ -169,9 +172,9 @@ class MarkerDetector:
         d.cornerRefinementMethod = _REFINE[p.corner_refinement]
         return d
 
-    def _detector(self, max_side: int, hard: bool = False,
+    def _detector(self, max_side: int, mode: str = 'first',
                   constant: float | None = None) -> cv2.aruco.ArucoDetector:
-        key = (int(max_side), hard,
+        key = (int(max_side), mode,
                self.params.adaptive_constant if constant is None else float(constant))
         det = self._detectors.get(key)
         if det is None:
@@ -183,14 +186,17 @@ class MarkerDetector:
         """The grey frame with the tone curve undone (``linear_gamma``)."""
         return gray if self._lut is None else cv2.LUT(gray, self._lut)
 
-    def detect(self, gray: np.ndarray) -> Detections:
+    def detect(self, gray: np.ndarray, wide: bool = False) -> Detections:
         """All markers in a whole grey frame; the squares found but not decoded are kept in
-        ``rejected`` (k, 4, 2) px, as candidates for ``detect_hard``."""
-        return self._run(self.linearise(gray), 0, 0, keep_rejected=True)
+        ``rejected`` (k, 4, 2) px, as candidates for ``detect_hard``. ``wide``: with
+        adaptive-threshold windows 5, 15 and 25 px instead of the configured ones (the
+        acquisition search for robots without a track: ~2-3x the time)."""
+        return self._run(self.linearise(gray), 0, 0, keep_rejected=True,
+                         mode='wide' if wide else 'first')
 
     def _run(self, lin: np.ndarray, x0: int, y0: int, up: int = 1,
-             keep_rejected: bool = False, variant: tuple[float, float] | None = None
-             ) -> Detections:
+             keep_rejected: bool = False, variant: tuple[float, float] | None = None,
+             mode: str = 'first') -> Detections:
         h, w = lin.shape[:2]
         constant = None
         if up > 1:
@@ -201,7 +207,7 @@ class MarkerDetector:
                 f = lin.astype(np.float32)
                 f += sharpen * (f - cv2.GaussianBlur(f, (0, 0), float(up)))
                 lin = np.clip(f, 0, 255).astype(np.uint8)
-        corners, ids, rejected = self._detector(max(h, w) * up, up > 1,
+        corners, ids, rejected = self._detector(max(h, w) * up, 'hard' if up > 1 else mode,
                                                 constant).detectMarkers(lin)
         if keep_rejected:
             self.rejected = (np.asarray(rejected, dtype=np.float64).reshape(-1, 4, 2)

@@ -6,12 +6,15 @@
 Search strategy (``config.detection``): a full-frame search on the first frame, whenever
 ``full_search_period_s`` of frame time have passed since the last one, while no homography is
 known, and whenever no robot has a recent enough pose to put a window around (after a gap in
-the frames); in between (``roi_tracking``) only windows around every tracked robot's last image
-position (confirmed or tentative, found in the latest frame or missed since, up to
-``max_age_s``), grown by how far it may have driven since (``max_speed_mps``). The camera is
-fixed, so the homography is refitted at each full search (from the corner markers seen then)
-and kept in between. A robot never seen, or lost for longer than ``max_age_s``, is found by
-the next full search, at most ``full_search_period_s`` later.
+the frames). While a configured robot has no track (never seen, or lost for longer than
+``max_age_s``) the full search comes sooner, ``untracked_search_period_s`` after the last one
+(doubled after every such search that does not find it, up to ``full_search_period_s``: a
+robot that is not in view costs little), and is repeated with more threshold windows
+(``MarkerDetector.detect(wide=True)``). In between (``roi_tracking``) only windows around
+every tracked robot's last image position are searched (confirmed or tentative, found in the
+latest frame or missed since, up to ``max_age_s``), grown by how far it may have driven since
+(``max_speed_mps``). The camera is fixed, so the homography is refitted at each full search
+(from the corner markers seen then) and kept in between.
 
 Second pass (``second_pass``): the window of every tracked robot whose marker the first pass
 did not find is searched again, upscaled, with several threshold windows
@@ -32,6 +35,8 @@ from .homography import ArenaHomography, fit_homography
 from .pose import marker_poses
 from .tracking import Measurement, PoseTracker, TrackedPose
 
+MAX_CANDIDATES = 16     # undecoded squares searched again per full search, at most
+
 
 @dataclass(frozen=True, eq=False)
 class FrameResult:
@@ -45,7 +50,8 @@ class FrameResult:
         homography: the floor homography in use (None until the corners were seen).
         full_search: whether the whole frame was searched.
         rejected: measurements rejected as impossible jumps in this frame.
-        second_pass: robots found only by the second pass in this frame.
+        second_pass: robots found only by the second pass (or the acquisition search) in
+            this frame.
         unknown_ids: ids found that are neither corner nor robot markers.
         duplicates: robot ids seen more than once (the one nearest the track was kept).
     """
@@ -101,6 +107,7 @@ class ArenaTracker:
         self._calib: CameraCalibration | None = None
         self.homography: ArenaHomography | None = None
         self._t_full: float | None = None
+        self._acq_misses = 0        # acquisition searches in a row that found no new robot
         self._seen: dict[int, _Seen] = {}
         self.frames = 0
 
@@ -160,25 +167,27 @@ class ArenaTracker:
             rois[robot] = (cx - half, cy - half, cx + half, cy + half)
         return rois
 
-    def _candidate_rois(self, width: int,
-                        height: int) -> list[tuple[int, int, int, int]]:
+    def _candidate_rois(self, found: Detections) -> list[tuple[int, int, int, int]]:
         """Windows around the undecoded squares of the last full search that could be robot
-        markers (perimeter within a factor 2 of the expected one, at most 64)."""
+        markers: perimeter within a factor 1.5 of a robot marker's, not on a marker already
+        found (its white plate), at most ``MAX_CANDIDATES``. None before a homography is known
+        (the expected size is unknown then)."""
         cand = self.detector.rejected
-        if not len(cand):
+        if not len(cand) or self.homography is None:
             return []
         per = np.sum(np.linalg.norm(cand - np.roll(cand, 1, axis=1), axis=2), axis=1)
-        if self.homography is not None:
-            c = self.config.arena.size_m / 2
-            expect = 4 * self.config.robot_markers.size_m * self.homography.px_per_m(
-                c, c, self.config.robot_markers.height_m)
-            ok = (per > expect / 2) & (per < expect * 2)
-        else:
-            ok = per >= self.config.detection.min_marker_perimeter_px
+        c = self.config.arena.size_m / 2
+        expect = 4 * self.config.robot_markers.size_m * self.homography.px_per_m(
+            c, c, self.config.robot_markers.height_m)
+        centres = cand.mean(axis=1)
+        ok = (per > expect / 1.5) & (per < expect * 1.5)
+        if len(found):
+            fc = found.corners.mean(axis=1)
+            near = np.linalg.norm(centres[:, None, :] - fc[None, :, :], axis=2) < expect / 4
+            ok &= ~near.any(axis=1)
         margin = self.config.detection.roi_margin_px
         rois = []
-        for c in cand[ok][:64]:
-            centre = c.mean(axis=0)
+        for c, centre in zip(cand[ok][:MAX_CANDIDATES], centres[ok][:MAX_CANDIDATES]):
             half = int(math.ceil(np.max(np.linalg.norm(c - centre, axis=1)))) + margin
             cx, cy = int(round(centre[0])), int(round(centre[1]))
             rois.append((cx - half, cy - half, cx + half, cy + half))
@@ -190,9 +199,15 @@ class ArenaTracker:
         height, width = gray.shape[:2]
         calib = self._frame_calibration(width, height)
         det_cfg = self.config.detection
-        full = (not det_cfg.roi_tracking or self.homography is None or self._t_full is None
-                or t < self._t_full or t - self._t_full >= det_cfg.full_search_period_s)
         windows = self._rois(t, width, height)
+        since = None if self._t_full is None or t < self._t_full else t - self._t_full
+        period = det_cfg.full_search_period_s
+        if len(windows) < len(self._marker_of):
+            # a robot without a track: search sooner, backing off (x2 per search that does
+            # not find it, up to full_search_period_s) in case it is not in view at all
+            period = min(det_cfg.untracked_search_period_s * 2.0 ** self._acq_misses, period)
+        full = (not det_cfg.roi_tracking or self.homography is None or since is None
+                or since >= period)
         # no window to search (every track older than max_age_s, e.g. after a gap in the
         # frames): search the whole frame rather than nothing
         full = full or not windows
@@ -201,7 +216,16 @@ class ArenaTracker:
             self._t_full = t
         else:
             det = self.detector.detect_rois(gray, list(windows.values()))
+        if full:
+            is_corner = np.array([int(i) in self._corner_ids for i in det.ids], bool)
+            cu = det.corners[is_corner]
+            cu = undistort_points(cu, calib) if calib is not None and len(cu) else cu
+            h = fit_homography(det.ids[is_corner], cu, self.config.corner_markers,
+                               None if calib is None else calib.camera_matrix)
+            if h is not None:
+                self.homography = h
         second: tuple[int, ...] = ()
+        acquired: set[int] = set()
         if det_cfg.second_pass:
             found = {int(i) for i in det.ids}
             missed = {r: roi for r, roi in windows.items() if self._marker_of[r] not in found}
@@ -210,25 +234,34 @@ class ArenaTracker:
             untracked = [m for r, m in self._marker_of.items()
                          if r not in windows and m not in found]
             if full and untracked:
-                # robots without a track: squares the full search found but could not read
-                rois += self._candidate_rois(width, height)
-                wanted |= set(untracked)
+                # robots without a track: the frame again with more threshold windows, then
+                # the squares that search found but could not read
+                wide = self.detector.detect(gray, wide=True)
+                keep = np.array([int(i) in set(untracked) for i in wide.ids], bool)
+                if keep.any():
+                    det = Detections(np.concatenate([det.ids, wide.ids[keep]]),
+                                     np.concatenate([det.corners, wide.corners[keep]]))
+                    acquired |= {self._robot_of[int(i)] for i in wide.ids[keep]}
+                still = set(untracked) - {int(i) for i in wide.ids}
+                if still:
+                    rois += self._candidate_rois(det)
+                    wanted |= still
             if rois:
                 extra = self.detector.detect_hard(gray, rois, wanted)
                 keep = np.array([int(i) in wanted for i in extra.ids], bool)
                 if keep.any():
                     extra = extra.select(keep)
-                    second = tuple(sorted({self._robot_of[int(i)] for i in extra.ids}))
+                    acquired |= {self._robot_of[int(i)] for i in extra.ids}
                     det = Detections(np.concatenate([det.ids, extra.ids]),
                                      np.concatenate([det.corners, extra.corners]))
+            second = tuple(sorted(acquired))
+            if full and untracked:
+                newly = {self._marker_of[r] for r in acquired} & set(untracked)
+                self._acq_misses = 0 if newly else self._acq_misses + 1
+            elif full:
+                self._acq_misses = 0
         self.frames += 1
         und = undistort_points(det.corners, calib) if calib is not None else det.corners
-        if full:
-            is_corner = np.array([int(i) in self._corner_ids for i in det.ids], bool)
-            h = fit_homography(det.ids[is_corner], und[is_corner], self.config.corner_markers,
-                               None if calib is None else calib.camera_matrix)
-            if h is not None:
-                self.homography = h
         known = self._corner_ids | set(self._robot_of)
         unknown = tuple(sorted({int(i) for i in det.ids if int(i) not in known}))
         meas, rows, duplicates = self._measure(det, und)
