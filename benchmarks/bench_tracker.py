@@ -110,30 +110,6 @@ def ablations(cfg: TrackerConfig) -> list[tuple[str, TrackerConfig]]:
     ]
 
 
-def _score(c: TrackerConfig, calib, seqs) -> tuple[int, int, int, list[float], list[float]]:
-    found = wrong = published = 0
-    err, ms = [], []
-    trk = None
-    for t, img, truth in (item for seq in seqs for item in seq):
-        if t == 0.0 or trk is None:
-            trk = ArenaTracker(c, calib)          # a fresh tracker for every run
-        t0 = time.perf_counter()
-        res = trk.process(img, t)
-        ms.append((time.perf_counter() - t0) * 1000)
-        published += sum(p.detected for p in res.poses)
-        for i, r in enumerate(c.robot_numbers):
-            m = res.measurements.get(r)
-            if m is None:
-                continue
-            e = 1000 * np.hypot(m.x - truth[i, 0], m.y - truth[i, 1])
-            if e > WRONG_MM:
-                wrong += 1
-            else:
-                found += 1
-                err.append(e)
-    return found, wrong, published, err, ms
-
-
 def _row(name: str, label: str, n: int, score) -> str:
     found, wrong, published, err, ms = score
     em = f'{np.mean(err):.2f}' if err else 'nan'
@@ -144,7 +120,7 @@ def _row(name: str, label: str, n: int, score) -> str:
 
 def ablation(frames: int, seed: int, runs: int) -> None:
     from swarm_tracker.core.calibration import CameraCalibration
-    from swarm_tracker.testing.webcam import drive, WebcamRenderer, WebcamSettings
+    from swarm_tracker.testing.webcam import drive, score, WebcamRenderer, WebcamSettings
     cfg = TrackerConfig()
     name, kw, speed, _ = NUISANCES[-1]
     cam = WebcamRenderer(cfg, WebcamSettings(**kw))
@@ -156,14 +132,14 @@ def ablation(frames: int, seed: int, runs: int) -> None:
     print('| ' + ' | '.join(head) + ' |')
     print('|' + '|'.join('---' for _ in head) + '|')
     for label, c in ablations(cfg):
-        print(_row(name, label, runs * frames * len(c.robot_numbers), _score(c, calib, seqs)),
-              flush=True)
+        print(_row(name, label, runs * frames * len(c.robot_numbers),
+                   score(lambda: ArenaTracker(c, calib), seqs, WRONG_MM)), flush=True)
 
 
 def nuisances(frames: int, seed: int, runs: int) -> None:
     from swarm_tracker.core.calibration import CameraCalibration
     from swarm_tracker.core.config import CameraParams
-    from swarm_tracker.testing.webcam import drive, WebcamRenderer, WebcamSettings
+    from swarm_tracker.testing.webcam import drive, score, WebcamRenderer, WebcamSettings
     cfg = TrackerConfig()
     head = ('nuisance', 'settings', 'found', 'wrong', 'published', 'err mm mean',
             'err mm max', 'ms / frame')
@@ -179,7 +155,8 @@ def nuisances(frames: int, seed: int, runs: int) -> None:
             if intr == 'focal':
                 c = replace(c, camera=CameraParams(focal_px=float(K[0, 0])))
             n = runs * frames * len(c.robot_numbers)
-            print(_row(name, label, n, _score(c, calib, seqs)), flush=True)
+            print(_row(name, label, n, score(lambda: ArenaTracker(c, calib), seqs, WRONG_MM)),
+                  flush=True)
 
 
 def machine() -> str:

@@ -125,15 +125,19 @@ def test_robots_not_seen_are_nan(gray_camera, rng, ros_domain):
         g.close()
 
 
-def test_video_file_source(gray_camera, rng, tmp_path, ros_domain):
-    video = tmp_path / 'run.avi'
-    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'FFV1'), 10.0, (1920, 1080))
+def _write_video(path, frames, fps):
+    """Grey 1080p frames into a lossless (FFV1) video file at ``fps``."""
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*'FFV1'), fps, (1920, 1080))
     assert writer.isOpened()
-    poses = random_poses(5, rng)
-    frame = gray_camera.render(poses, rng)
-    for _ in range(4):
+    for frame in frames:
         writer.write(cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))
     writer.release()
+
+
+def test_video_file_source(gray_camera, rng, tmp_path, ros_domain):
+    video = tmp_path / 'run.avi'
+    poses = random_poses(5, rng)
+    _write_video(video, [gray_camera.render(poses, rng)] * 4, 10.0)
     cal = tmp_path / 'cam.yaml'
     save_calibration(gray_camera.calibration, cal)
     g = _Graph(ros_domain, [Parameter('source', value='file'),
@@ -156,14 +160,10 @@ def test_video_stamps_are_frame_times_and_a_hidden_robot_is_stale(gray_camera, r
     # 9 frames at 7.5 fps; robot 2 is off the frames 3, 4, 5 (hidden for k = 3 frames)
     fps, start, hidden = 7.5, 1000.0, (3, 4, 5)
     video = tmp_path / 'hidden.avi'
-    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'FFV1'), fps, (1920, 1080))
-    assert writer.isOpened()
     poses = random_poses(3, rng, min_separation_m=0.08)
-    for k in range(9):
-        rows = [0, 2] if k in hidden else [0, 1, 2]
-        frame = gray_camera.render(poses[rows], rng, robots=[[1, 2, 3][i] for i in rows])
-        writer.write(cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))
-    writer.release()
+    rows = [[0, 2] if k in hidden else [0, 1, 2] for k in range(9)]
+    _write_video(video, [gray_camera.render(poses[r], rng, robots=[[1, 2, 3][i] for i in r])
+                         for r in rows], fps)
     cal = tmp_path / 'cam.yaml'
     save_calibration(gray_camera.calibration, cal)
     g = _Graph(ros_domain, [Parameter('source', value='file'),

@@ -24,7 +24,7 @@ from swarm_tracker.core.calibration import (
 )
 from swarm_tracker.core.config import CameraParams
 from swarm_tracker.core.pipeline import ArenaTracker
-from swarm_tracker.testing.webcam import drive, WebcamRenderer, WebcamSettings
+from swarm_tracker.testing.webcam import drive, score, WebcamRenderer, WebcamSettings
 
 FPS = 30.0
 
@@ -38,20 +38,7 @@ def _before(cfg):
 
 
 def _score(cfg, calib, seq, wrong_mm=20.0):
-    trk = ArenaTracker(cfg, calib)
-    found, wrong, err = 0, 0, []
-    for t, frame, truth in seq:
-        res = trk.process(frame, t)
-        for i, r in enumerate(cfg.robot_numbers):
-            m = res.measurements.get(r)
-            if m is None:
-                continue
-            e = 1000 * np.hypot(m.x - truth[i, 0], m.y - truth[i, 1])
-            if e > wrong_mm:
-                wrong += 1
-            else:
-                found += 1
-                err.append(e)
+    found, wrong, _, err, _ = score(lambda: ArenaTracker(cfg, calib), [seq], wrong_mm)
     return found, wrong, np.array(err)
 
 

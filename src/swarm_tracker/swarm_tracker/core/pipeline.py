@@ -9,9 +9,10 @@ known, and whenever no robot has a recent enough pose to put a window around (af
 the frames). While a configured robot has no track (never seen, or lost for longer than
 ``max_age_s``) the full search comes sooner, ``untracked_search_period_s`` after the last one
 (doubled after every such search that does not find it, up to ``full_search_period_s``: a
-robot that is not in view costs little), and is repeated with more threshold windows
-(``MarkerDetector.detect(wide=True)``). In between (``roi_tracking``) only windows around
-every tracked robot's last image position are searched (confirmed or tentative, found in the
+robot that is not in view costs little), and the first ``WIDE_SEARCHES`` (3) of them in a
+row are repeated with more threshold windows (``MarkerDetector.detect(wide=True)``). In
+between (``roi_tracking``) only windows around every tracked robot's last image position are
+searched (confirmed or tentative, found in the
 latest frame or missed since, up to ``max_age_s``), grown by how far it may have driven since
 (``max_speed_mps``). The camera is fixed, so the homography is refitted at each full search
 (from the corner markers seen then) and kept in between.
@@ -36,6 +37,7 @@ from .pose import marker_poses
 from .tracking import Measurement, PoseTracker, TrackedPose
 
 MAX_CANDIDATES = 16     # undecoded squares searched again per full search, at most
+WIDE_SEARCHES = 3       # acquisition searches in a row with more threshold windows, at most
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,7 +238,8 @@ class ArenaTracker:
             if full and untracked:
                 # robots without a track: the frame again with more threshold windows, then
                 # the squares that search found but could not read
-                wide = self.detector.detect(gray, wide=True)
+                wide = (self.detector.detect(gray, wide=True)
+                        if self._acq_misses < WIDE_SEARCHES else Detections.empty())
                 keep = np.array([int(i) in set(untracked) for i in wide.ids], bool)
                 if keep.any():
                     det = Detections(np.concatenate([det.ids, wide.ids[keep]]),

@@ -38,7 +38,7 @@ import math
 import cv2
 import numpy as np
 
-from swarm_tracker.core.config import TrackerConfig
+from swarm_tracker.core.config import _check_int, _check_range, TrackerConfig
 
 
 @dataclass(frozen=True)
@@ -75,23 +75,17 @@ class WebcamSettings:
     jpeg_quality: int = 85
 
     def __post_init__(self) -> None:
-        checks = (('width', self.width, 16, 20000), ('height', self.height, 16, 20000),
-                  ('focal_px', self.focal_px, 1.0, 1e6),
-                  ('camera_height_m', self.camera_height_m, 0.1, 100.0),
-                  ('tilt_deg', self.tilt_deg, 0.0, 45.0), ('paper', self.paper, 0.0, 1.0),
-                  ('ink', self.ink, 0.0, 1.0), ('exposure', self.exposure, 0.0, 10.0),
-                  ('vignette', self.vignette, 0.0, 0.9),
-                  ('supersample', self.supersample, 1, 16),
-                  ('motion_steps', self.motion_steps, 1, 100),
-                  ('exposure_s', self.exposure_s, 0.0, 10.0),
-                  ('lens_blur_px', self.lens_blur_px, 0.0, 20.0),
-                  ('shot_noise', self.shot_noise, 0.0, 1.0),
-                  ('read_noise', self.read_noise, 0.0, 1.0), ('gamma', self.gamma, 0.5, 5.0),
-                  ('contrast', self.contrast, 0.0, 0.5),
-                  ('jpeg_quality', self.jpeg_quality, 0, 100))
-        for name, value, lo, hi in checks:
-            if not (isinstance(value, (int, float)) and lo <= value <= hi):
-                raise ValueError(f'{name}={value!r} is out of range: must be in [{lo}, {hi}]')
+        for name, lo, hi in (('width', 16, 20000), ('height', 16, 20000),
+                             ('supersample', 1, 16), ('motion_steps', 1, 100),
+                             ('jpeg_quality', 0, 100)):
+            _check_int(name, getattr(self, name), lo, hi)
+        for name, lo, hi in (('focal_px', 1.0, 1e6), ('camera_height_m', 0.1, 100.0),
+                             ('tilt_deg', 0.0, 45.0), ('paper', 0.0, 1.0), ('ink', 0.0, 1.0),
+                             ('exposure', 0.0, 10.0), ('vignette', 0.0, 0.9),
+                             ('exposure_s', 0.0, 10.0), ('lens_blur_px', 0.0, 20.0),
+                             ('shot_noise', 0.0, 1.0), ('read_noise', 0.0, 1.0),
+                             ('gamma', 0.5, 5.0), ('contrast', 0.0, 0.5)):
+            _check_range(name, getattr(self, name), lo, hi)
         if len(self.dist_coeffs) != 5:
             raise ValueError(f'dist_coeffs={self.dist_coeffs!r} is not allowed: must be 5 values')
 
@@ -358,3 +352,36 @@ def drive(renderer: WebcamRenderer, frames: int, fps: float, speed_mps: float,
         out.append((k / fps, renderer.render(pose, rng, vel), poses.copy()))
         poses = move_poses(poses, 1.0 / fps, speed_mps, rng, min_separation_m=min_separation_m)
     return out
+
+
+def score(tracker_factory, sequences, wrong_mm: float = 50.0):
+    """Run a tracker over frame sequences and compare with the truth.
+
+    ``tracker_factory()`` makes a fresh ``ArenaTracker`` for each sequence (a list of ``drive``
+    items). Returns (found, wrong, published, errors_mm, ms_per_frame): reads within
+    ``wrong_mm`` of the truth, reads farther off (misread ids), fresh reported poses, the
+    position errors of the found reads and the wall time of each ``process`` call.
+    """
+    import time
+    found = wrong = published = 0
+    err: list[float] = []
+    ms: list[float] = []
+    for seq in sequences:
+        trk = tracker_factory()
+        robots = trk.config.robot_numbers
+        for t, frame, truth in seq:
+            t0 = time.perf_counter()
+            res = trk.process(frame, t)
+            ms.append((time.perf_counter() - t0) * 1000)
+            published += sum(p.detected for p in res.poses)
+            for i, r in enumerate(robots[:len(truth)]):
+                m = res.measurements.get(r)
+                if m is None:
+                    continue
+                e = 1000.0 * math.hypot(m.x - truth[i, 0], m.y - truth[i, 1])
+                if e > wrong_mm:
+                    wrong += 1
+                else:
+                    found += 1
+                    err.append(e)
+    return found, wrong, published, err, ms
