@@ -59,13 +59,18 @@ def test_every_marker_found_with_all_nuisances(cfg, blur):
 
 def test_without_intrinsics_the_error_is_what_the_warning_says(cfg):
     cam = WebcamRenderer(cfg, WebcamSettings(jpeg_quality=85))
-    seq = drive(cam, 6, 2.0, 0.05, np.random.default_rng(3))
+    rng = np.random.default_rng(3)
+    seqs = [drive(cam, 2, 2.0, 0.05, rng) for _ in range(5)]     # 5 x 2 frames x 5 robots
     k, _, _ = cam.camera_info()
-    _, _, calibrated = _score(cfg, CameraCalibration(*cam.camera_info()), seq)
-    _, _, none = _score(cfg, None, seq, wrong_mm=100.0)
-    _, _, focal = _score(replace(cfg, camera=CameraParams(focal_px=float(k[0, 0]))), None, seq,
-                         wrong_mm=100.0)
+
+    def errors(c, calib):
+        return np.array(score(lambda: ArenaTracker(c, calib), seqs, wrong_mm=100.0)[3])
+
+    calibrated = errors(cfg, CameraCalibration(*cam.camera_info()))
+    none = errors(cfg, None)
+    focal = errors(replace(cfg, camera=CameraParams(focal_px=float(k[0, 0]))), None)
     assert calibrated.mean() <= 0.5
-    # the warning's figures (measured by benchmarks/bench_tracker.py --nuisances), to 30 %
+    # the warning's figures (benchmarks/bench_tracker.py --nuisances, 300 reads), to 30 %
     assert none.mean() == pytest.approx(ERROR_NO_INTRINSICS_MM[0], rel=0.3)
     assert focal.mean() == pytest.approx(ERROR_FOCAL_ONLY_MM[0], rel=0.3)
+    assert none.max() <= 1.3 * ERROR_NO_INTRINSICS_MM[1]

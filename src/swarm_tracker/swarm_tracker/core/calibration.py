@@ -284,9 +284,9 @@ def save_calibration(calib: CameraCalibration, path: str | Path,
 
 
 # Position error without intrinsics, measured on swarm_tracker.testing.webcam frames (1080p,
-# 1.65 m, k1 = -0.12; docs/tracking.md): mean / max mm.
-ERROR_NO_INTRINSICS_MM = (16.4, 19.5)
-ERROR_FOCAL_ONLY_MM = (6.8, 7.1)
+# 1.65 m, k1 = -0.12; benchmarks/bench_tracker.py --nuisances, docs/tracking.md): mean / max mm.
+ERROR_NO_INTRINSICS_MM = (13.0, 19.6)
+ERROR_FOCAL_ONLY_MM = (6.3, 7.1)
 
 
 def intrinsics_warning(calibrated: bool, focal_px: float | None) -> str | None:
