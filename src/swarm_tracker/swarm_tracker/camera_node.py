@@ -123,6 +123,7 @@ STALE_POLICIES = ('flag', 'omit')
 TRACKING_KEYS = ('max_speed_mps', 'jump_tolerance_m', 'max_age_s', 'reacquire_frames',
                  'confirm_frames')
 
+
 def _float_range(lo: float, hi: float) -> list[FloatingPointRange]:
     return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
 
@@ -425,7 +426,7 @@ class CameraNode(Node):
         tracks.header = arr.header
         for p in result.poses:
             if p.detected or not self._omit_stale:
-                tracks.poses.append(self._tracked(p, stamp, t))
+                tracks.poses.append(self._tracked(p, stamp))
         self._pub_tracks.publish(tracks)
         for p in fresh.values():
             msg = PoseStamped()
@@ -434,7 +435,8 @@ class CameraNode(Node):
             self._pub_robot[p.robot].publish(msg)
 
     @staticmethod
-    def _tracked(p, frame_stamp, t: float) -> TrackedPose:
+    def _tracked(p, frame_stamp) -> TrackedPose:
+        """A TrackedPose message of core pose ``p`` in the frame stamped ``frame_stamp``."""
         out = TrackedPose(robot_id=p.robot, marker_id=p.marker_id, x=float(p.x), y=float(p.y),
                           yaw=float(p.yaw), age_s=float(p.age_s), stale=not p.detected,
                           column=p.column, row=p.row, on_arena=p.on_arena)
