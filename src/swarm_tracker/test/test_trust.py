@@ -108,3 +108,17 @@ def test_error_correction_rate_below_one_corrects_nothing_in_dict_4x4_50(cfg):
     det = MarkerDetector('DICT_4X4_50', replace(cfg.detection, roster_dictionary=False,
                                                 error_correction_rate=0.6))
     assert det.max_correction_bits == 1 and det.corrected_bits == math.floor(1 * 0.6) == 0
+
+
+def test_the_intrinsics_warning_names_what_is_missing_and_the_error():
+    from swarm_tracker.core.calibration import (
+        ERROR_FOCAL_ONLY_MM,
+        ERROR_NO_INTRINSICS_MM,
+        intrinsics_warning,
+    )
+    assert intrinsics_warning(True, None) is None and intrinsics_warning(True, 900.0) is None
+    none = intrinsics_warning(False, None)
+    assert 'no camera intrinsics' in none and f'{ERROR_NO_INTRINSICS_MM[0]:g} mm' in none
+    focal = intrinsics_warning(False, 1350.0)
+    assert 'focal_px=1350' in focal and f'{ERROR_FOCAL_ONLY_MM[0]:g} mm' in focal
+    assert 'distortion' in focal
