@@ -36,7 +36,7 @@ from swarm_robot.core.params import STRATEGIES
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the sub-command."""
     p = subparsers.add_parser(
-        'compare', help='the three strategies on the same seeds, % changes with 95 % CIs',
+        'compare', help='the three strategies on the same seeds, %% changes with 95 %% CIs',
         description='Run u-, u+ and u^s on the same randomized trials and compare decision '
                     'time and accuracy with paired bootstrap intervals (docs/experiments.md).')
     add_setting_args(p, strategy=False)

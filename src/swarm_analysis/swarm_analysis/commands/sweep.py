@@ -44,7 +44,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description='Run every strategy over the values of one parameter on the same '
                     'randomized trials (docs/experiments.md).')
     p.add_argument('param', choices=list(ex.SWEEPS),
-                   help='; '.join(f'{k}: {v["help"]}' for k, v in ex.SWEEPS.items()))
+                   help='; '.join(f'{k}: {v["help"]}' for k, v in ex.SWEEPS.items())
+                   .replace('%', '%%'))
     p.add_argument('--values', nargs='+', type=float, default=None,
                    help='values (default: ' + '; '.join(
                        f'{k} {" ".join(f"{v:g}" for v in s["values"])}'
