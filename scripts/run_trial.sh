@@ -11,7 +11,10 @@
 # monitor's result, stops every process (SIGINT, then SIGTERM, then SIGKILL, each by its
 # process id), prints the result JSON and leaves DIR/result.json, DIR/params.yaml, DIR/pids.txt
 # (node name and process id, one a line) and DIR/logs/<node>.log. If a node dies, the rest are
-# stopped and the script exits non-zero naming the node and its last log lines.
+# stopped and the script exits non-zero naming the node and its last log lines. Every trial
+# runs the dashboard node (markers on /viz/arena and /viz/robots, so the bag holds them); with
+# --dashboard it also serves the live page. While the trial runs, a status line (sim time, rtf,
+# robots decided; from trial_monitor's log) goes to stderr at most once a second.
 set -uo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -24,6 +27,7 @@ usage: run_trial.sh --strategy none|positive|soft --fill F --seed S --robots N -
                     [--lockstep] [--backend sim|bridge] [--no-record] [--record-sensors]
                     [--domain ID]
                     [--timeout S] [--camera] [--port DEV] [--world FILE] [--radio-loss P]
+                    [--dashboard] [--dashboard-port P]
   --strategy   information sharing: none (u-), positive (u+), soft (u^s)
   --eta        soft-feedback eta (default 1000)
   --fill       fraction of vibrating tiles, 0..1 (rounded to whole tiles)
@@ -55,6 +59,9 @@ usage: run_trial.sh --strategy none|positive|soft --fill F --seed S --robots N -
   --world      bridge backend: world.txt of the arena (published on /arena by the bridge);
                default: the pattern sim_node draws from --seed and --fill
   --radio-loss bridge backend, virtual robots: per-attempt radio loss probability (default 0)
+  --dashboard  serve the live view of the trial on http://127.0.0.1:8080/ (the dashboard node)
+  --dashboard-port  the page's port (implies --dashboard; 0 = any free port, logged in
+               DIR/logs/dashboard.log)
 USAGE
 }
 
@@ -65,7 +72,7 @@ as_float() { case "$1" in *[.eE]*) echo "$1" ;; *) echo "$1.0" ;; esac; }  # ROS
 
 STRATEGY="" ETA=1000 FILL="" SEED="" ROBOTS="" RTF=20 T_END=1200 OUT="" PRESET=paper
 PARAMS="" SENSOR=ideal LOSS=0 LOCKSTEP=false BACKEND=sim RECORD=true DOMAIN="" TIMEOUT=1800
-CAMERA=false PORT="" WORLD="" RADIO_LOSS=0 RTF_SET=false RECORD_SENSORS=false
+CAMERA=false PORT="" WORLD="" RADIO_LOSS=0 RTF_SET=false RECORD_SENSORS=false HTTP_PORT=-1
 while [ $# -gt 0 ]; do
   case "$1" in
     --strategy) STRATEGY="${2:-}"; shift 2 ;;
@@ -90,6 +97,8 @@ while [ $# -gt 0 ]; do
     --port) PORT="${2:-}"; shift 2 ;;
     --world) WORLD="${2:-}"; shift 2 ;;
     --radio-loss) RADIO_LOSS="${2:-}"; shift 2 ;;
+    --dashboard) [ "$HTTP_PORT" -ge 0 ] || HTTP_PORT=8080; shift ;;
+    --dashboard-port) HTTP_PORT="${2:-}"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) usage >&2; die "unknown argument '$1'" ;;
   esac
@@ -109,6 +118,7 @@ case "$BACKEND" in sim|bridge) ;; *) die "--backend '$BACKEND' is not allowed: u
 [ "$CAMERA" = false ] || [ "$BACKEND" = sim ] || die "--camera needs --backend sim (sim_node renders the frames)"
 [ "$SENSOR" != gamma ] || [ "$BACKEND" = sim ] || die "--sensor gamma needs --backend sim (the virtual robots stream ideal or accelerometer samples)"
 is_int "$TIMEOUT" || die "--timeout '$TIMEOUT' is not allowed: give whole seconds"
+[ "$HTTP_PORT" = -1 ] || { is_int "$HTTP_PORT" && [ "$HTTP_PORT" -le 65535 ]; } || die "--dashboard-port '$HTTP_PORT' is not allowed: give a port in [0, 65535]"
 if [ "$BACKEND" = bridge ]; then
   [ "$RTF_SET" = true ] || RTF=1
   [ "$LOCKSTEP" = false ] || die "--lockstep needs --backend sim (the bridge runs in real time)"
@@ -248,12 +258,13 @@ if [ "$CAMERA" = true ]; then  # before the sim, so that it sees the first frame
   start camera_node ros2 run swarm_tracker camera_node "${RA[@]}" -p "camera_info_topic:=/camera/camera_info" \
     -p "qos_overrides./camera/image_raw.subscription.reliability:=reliable"  # 2 MB frames: see swarm_tracker/qos.py
 fi
+start dashboard ros2 run swarm_analysis dashboard "${RA[@]}" -p "http_port:=$HTTP_PORT"
 SOURCE=request; [ "$BACKEND" = bridge ] && SOURCE=stream  # the bridge streams the IMU
 for i in $(seq 1 "$ROBOTS"); do
   start "robot_$i" ros2 run swarm_robot robot_node "${RA[@]}" -p "robot_id:=$i" -p "sample_source:=$SOURCE" -r "__ns:=/robot_$i" -r "__node:=robot_node"
 done
 if [ "$BACKEND" = sim ]; then
-  EXTRA=0; [ "$RECORD" = true ] && EXTRA=1
+  EXTRA=1; [ "$RECORD" = true ] && EXTRA=2  # the dashboard node (and the recorder)
   start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA" -p "wait_for_robots_s:=$(( 30 + 3 * ROBOTS )).0" -p "camera:=$CAMERA" \
     -p "t_stop:=$(awk "BEGIN{printf \"%.3f\", $T_END + 1}")"  # a second past t_end
 else
@@ -269,8 +280,20 @@ fi
 
 deadline=$(( $(date +%s) + TIMEOUT ))
 died=()
+status_at=0 status_shown=""
+show_status() {  # trial_monitor's latest status line, at most once a second, on stderr
+  local now line
+  now=$(date +%s)
+  [ "$now" -gt "$status_at" ] || return 0
+  status_at=$now
+  line=$(grep -a 'status: ' "$OUT/logs/trial_monitor.log" 2>/dev/null | tail -n 1 | sed 's/.*status: //')
+  [ -n "$line" ] && [ "$line" != "$status_shown" ] || return 0
+  status_shown=$line
+  if [ -t 2 ]; then printf '\rrun_trial: %s\033[K' "$line" >&2; else echo "run_trial: $line" >&2; fi
+}
 while :; do
   if ! kill -0 "${PID[trial_monitor]}" 2>/dev/null; then break; fi
+  show_status
   for name in "${ORDER[@]}"; do
     [ "$name" = trial_monitor ] && continue
     if ! kill -0 "${PID[$name]}" 2>/dev/null && [[ ! " ${died[*]} " =~ " $name " ]]; then
@@ -286,6 +309,7 @@ while :; do
   sleep 0.2
 done
 wait "${PID[trial_monitor]}"; monitor_rc=$?
+[ -t 2 ] && [ -n "$status_shown" ] && echo >&2
 stop_all; trap - EXIT
 
 if [ -f "$OUT/result.json" ]; then cat "$OUT/result.json"; else

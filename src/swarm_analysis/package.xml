@@ -18,6 +18,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
@@ -27,6 +28,7 @@
   <exec_depend>python3-pyarrow</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-aiohttp</exec_depend>
   <!-- cma and ray have no rosdep keys: they come from requirements.txt (pip) -->
 
   <test_depend>python3-pytest</test_depend>

@@ -13,7 +13,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
-    package_data={'': ['*.yaml']},
+    package_data={'': ['*.yaml'],
+                  package_name: ['web/*.html', 'web/*.js', 'web/*.css']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='swarm-inspect engineers',
@@ -23,6 +24,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'dashboard = swarm_analysis.dashboard:main',
             'recorder = swarm_analysis.recorder:main',
             'swarm-analysis = swarm_analysis.cli:main',
             'trial_monitor = swarm_analysis.trial_monitor:main',

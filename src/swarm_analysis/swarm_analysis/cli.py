@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     'pso',
     'reproduce',
     'figures',
+    'dashboard',
 )
 
 

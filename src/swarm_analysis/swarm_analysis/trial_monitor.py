@@ -24,6 +24,9 @@ Parameters (all read-only):
         1000.0), seed (int, default 0): copied into the result.
     parameters_file (string, default ''): the trial's parameter file; its text goes into the
         result's parameters_yaml.
+Log: once a wall second while the clock runs, a line
+``status: sim <t> s, rtf <r>, decided <k>/<n>`` (rtf: sim s per wall s since /clock started),
+which run_trial.sh shows.
 Exit status: 0 when the trial ended normally, 1 when robots were lost, 3 when it stalled.
 """
 
@@ -111,6 +114,7 @@ class TrialMonitor(Node):
         self._start_wall = time.monotonic()
         self._last_clock = (-1.0, time.monotonic())
         self._clock_start = None  # (sim, wall) when /clock was first seen running
+        self._status_wall = -math.inf
 
         self.result_pub = self.create_publisher(TrialResult, '/trial/result', qos.LATCHED)
         self.create_subscription(Arena, '/arena', self._on_arena, qos.LATCHED)
@@ -170,6 +174,9 @@ class TrialMonitor(Node):
                 self.get_logger().error(
                     f'robot {rid} lost: no state for {wall - heard:.1f} s of wall time')
         alive = [r for r in self.robot_ids if r not in self.lost]
+        if self._clock_start is not None and wall - self._status_wall >= 1.0:
+            self._status_wall = wall
+            self._log_status(now)
         if self.fill is None:
             if wall - self._start_wall > self.startup_timeout_s:
                 self.get_logger().error('no /arena received: cannot score the trial')
@@ -189,6 +196,14 @@ class TrialMonitor(Node):
         elif wall - self._last_clock[1] > self.stall_timeout_s:
             self.get_logger().error(f'/clock has not advanced for {self.stall_timeout_s} s')
             self._finish('stalled', now)
+
+    def _log_status(self, now: float):
+        decided = sum(1 for r in self.robot_ids
+                      if r in self.states and self.states[r].decision != -1)
+        rtf = self._rtf(now)
+        self.get_logger().info(
+            f'status: sim {now:.1f} s, rtf {"-" if rtf is None else f"{rtf:.1f}"}, '
+            f'decided {decided}/{len(self.robot_ids)}')
 
     # the end -------------------------------------------------------------------------------
 
