@@ -41,8 +41,8 @@ def test_script_prints_the_result_and_leaves_the_files(trial):
     assert [rb['robot_id'] for rb in result['robots']] == [1, 2, 3]
     assert (out / 'params.yaml').is_file() and (out / 'bag' / 'metadata.yaml').is_file()
     names = [line.split()[0] for line in (out / 'pids.txt').read_text().splitlines()]
-    assert set(names) == {'recorder', 'trial_monitor', 'robot_1', 'robot_2', 'robot_3',
-                          'sim_node'}
+    assert set(names) == {'recorder', 'trial_monitor', 'dashboard', 'robot_1', 'robot_2',
+                          'robot_3', 'sim_node'}
     for line in (out / 'pids.txt').read_text().splitlines():
         pid = int(line.split()[1])
         with pytest.raises(ProcessLookupError):
@@ -55,7 +55,9 @@ def test_bag_has_every_topic_with_its_type(trial):
     expect = {'/clock': 'rosgraph_msgs/msg/Clock', '/arena': 'swarm_msgs/msg/Arena',
               '/swarm/broadcast': 'swarm_msgs/msg/Opinion',
               '/trial/result': 'swarm_msgs/msg/TrialResult',
-              '/sim/poses': 'geometry_msgs/msg/PoseArray'}
+              '/sim/poses': 'geometry_msgs/msg/PoseArray',
+              '/viz/arena': 'visualization_msgs/msg/MarkerArray',
+              '/viz/robots': 'visualization_msgs/msg/MarkerArray'}
     for i in (1, 2, 3):
         expect[f'/robot_{i}/state'] = 'swarm_msgs/msg/RobotState'
         expect[f'/robot_{i}/cmd_vel'] = 'geometry_msgs/msg/Twist'
