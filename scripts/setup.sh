@@ -4,6 +4,8 @@
 #   2. the fixes the ROS 2 wheels need (docs/environment.md),
 #   3. the project's `ros2` front end, only where no real `ros2` is on PATH,
 #   4. the colcon workspace (install/), rebuilt only when a package's build inputs changed.
+#   5. Debian's chromium (for the dashboard's browser tests), with apt-get when it is missing
+#      and this runs as root; otherwise one line says how to get it.
 # Run again with nothing changed, it takes a few seconds. Then: source scripts/env.sh
 set -euo pipefail
 
@@ -96,5 +98,19 @@ if [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_hash" ]; then
     fi
   )
   echo "$build_hash" > "$build_stamp"
+fi
+# 5. a headless browser for the dashboard's system tests (tests/test_dashboard.py)
+if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    say "installing chromium with apt-get (the dashboard's browser tests use it)"
+    mkdir -p "$ROOT/log"
+    DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium \
+      > "$ROOT/log/setup-chromium.log" 2>&1 \
+      || { apt-get update > /dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive \
+           apt-get install -y --no-install-recommends chromium >> "$ROOT/log/setup-chromium.log" 2>&1; } \
+      || echo "setup: chromium could not be installed (see log/setup-chromium.log): the dashboard's browser tests will fail until it is" >&2
+  else
+    echo "setup: chromium not found: the dashboard's browser tests need it (apt-get install chromium, as root)" >&2
+  fi
 fi
 say "ready: source scripts/env.sh"
