@@ -20,11 +20,11 @@ miniature. ``--resume`` continues the optimisations from their checkpoints.
 from __future__ import annotations
 
 import argparse
-import contextlib
 from dataclasses import replace
 import shlex
 import sys
 
+from swarm_analysis.commands.progress import progress
 from swarm_analysis.commands.run import executor_from_args
 from swarm_analysis.core import experiments as ex
 from swarm_analysis.core.executors import EXECUTORS
@@ -106,17 +106,7 @@ def run(args: argparse.Namespace) -> int:
     budget = budget_from_args(args)
 
     def bars(desc, total):
-        from tqdm import tqdm
-
-        @contextlib.contextmanager
-        def cm():
-            bar = tqdm(total=total, desc=desc, unit='trial', file=sys.stderr,
-                       dynamic_ncols=True, disable=True if args.no_progress else None)
-            try:
-                yield bar.update
-            finally:
-                bar.close()
-        return cm()
+        return progress(f'reproduce {desc}', total, 'trial', disable=args.no_progress)
 
     with executor_from_args(args) as exe:
         doc = run_pipeline(args.out, args.presets, budget, args.seed, exe, args.params_from,

@@ -25,6 +25,7 @@ import contextlib
 import sys
 import time
 
+from swarm_analysis.commands.progress import progress
 from swarm_analysis.core import experiments as ex
 from swarm_analysis.core import stats
 from swarm_analysis.core.executors import EXECUTORS, make_executor
@@ -105,18 +106,10 @@ def executor_from_args(args: argparse.Namespace):
         ex_.close()
 
 
-@contextlib.contextmanager
 def progress_bar(args: argparse.Namespace, total: int, desc: str, unit: str = 'trial'):
-    """A tqdm bar on stderr (off with --no-progress or when stderr is not a terminal);
-    yields ``update(n)``."""
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True,
-               disable=True if args.no_progress else None)
-    try:
-        yield bar.update
-    finally:
-        bar.close()
+    """Progress on stderr (``commands.progress``: a bar on a terminal, plain lines in a log;
+    off with --no-progress); yields ``update(n)``."""
+    return progress(desc, total, unit, disable=args.no_progress)
 
 
 def emit(doc: dict, args: argparse.Namespace, text: str) -> None:

@@ -137,6 +137,10 @@ def engine_takes_config_list() -> bool:
     return len(res.records) == 1
 
 
+MIN_CHUNK = 16
+CHUNKS_PER_WORKER = 8
+
+
 def _split(n: int, parts: int) -> list:
     """``parts`` contiguous ranges covering 0..n-1, sizes differing by at most one."""
     parts = max(1, min(parts, n))
@@ -150,8 +154,9 @@ def _plan(requests: Sequence[EvalRequest], workers: int, list_ok: bool) -> list:
     Without ``list_ok`` (today's engine: one config per batch) each request's trials are
     grouped by config. With it, all trials of the requests that share seed, world, radio,
     t_end, sample logging and pattern mode form one group, whatever their configs. Groups are
-    then cut into contiguous chunks of at most ceil(total / workers) trials, so that the
-    workers get similar shares when the trials allow it.
+    then cut into contiguous chunks of at most ceil(total / workers) trials (and, with many
+    trials, of about total / (8 workers) but at least 16), so that the workers get similar
+    shares and progress advances in small steps.
     """
     groups: dict = {}    # key -> list of (request, position)
     for ri, req in enumerate(requests):
@@ -163,7 +168,12 @@ def _plan(requests: Sequence[EvalRequest], workers: int, list_ok: bool) -> list:
     total = sum(len(g) for g in groups.values())
     if total == 0:
         return []
-    target = max(1, math.ceil(total / max(1, workers)))
+    # at most an equal share per worker, and, for progress that moves smoothly, about
+    # CHUNKS_PER_WORKER chunks per worker, but chunks of no fewer than ~MIN_CHUNK trials (the
+    # engine's speed per trial is flat above ~16 trials a batch: docs/batch-engine.md)
+    share = math.ceil(total / max(1, workers))
+    target = max(1, min(share, max(MIN_CHUNK, math.ceil(total / (max(1, workers)
+                                                                  * CHUNKS_PER_WORKER)))))
     tasks = []
     for slots in groups.values():
         for part in _split(len(slots), math.ceil(len(slots) / target)):
