@@ -8,7 +8,9 @@
 # Trial k of strategy X runs scripts/run_trial.sh with --seed S+k into DIR/X/seed_<S+k>/ (the
 # same seeds for every strategy: paired, as the batch engine's compare). Then
 # `swarm-analysis live-summary DIR --json` prints the summary and writes DIR/summary.json and
-# DIR/records.csv. A failed trial is reported and counted; the others still run.
+# DIR/records.csv. A failed trial is reported and counted; the others still run. While a trial
+# runs, its status line (sim time, rtf, robots decided: run_trial.sh's) goes to stderr at most
+# once a second.
 set -uo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
@@ -35,15 +37,30 @@ OUT="${OUT:-results/live_$(date +%Y%m%d_%H%M%S)}"
 mkdir -p "$OUT" || die "cannot create '$OUT'"
 
 failed=0
+n_total=$(( $(wc -w <<< "$STRATEGIES") * TRIALS )) n_done=0 trial_pid=""
+trap '[ -n "$trial_pid" ] && kill -INT "$trial_pid" 2>/dev/null; wait; exit 130' INT TERM
 for s in $STRATEGIES; do
   for k in $(seq 0 $((TRIALS - 1))); do
     seed=$((SEED + k))
     dir="$OUT/$s/seed_$seed"
+    n_done=$((n_done + 1))
     if [ -f "$dir/result.json" ]; then echo "run_experiment: $dir done already, kept"; continue; fi
     rm -rf "$dir"
     echo "run_experiment: $s seed $seed" >&2
-    if ! bash "$ROOT/scripts/run_trial.sh" --strategy "$s" --seed "$seed" --fill "$FILL" \
-        --robots "$ROBOTS" --out "$dir" "${PASS[@]}" > "$OUT/$s.seed_$seed.stdout" 2> "$OUT/$s.seed_$seed.stderr"; then
+    err="$OUT/$s.seed_$seed.stderr"
+    bash "$ROOT/scripts/run_trial.sh" --strategy "$s" --seed "$seed" --fill "$FILL" \
+      --robots "$ROBOTS" --out "$dir" "${PASS[@]}" > "$OUT/$s.seed_$seed.stdout" 2> "$err" &
+    trial_pid=$!
+    shown=""
+    while kill -0 "$trial_pid" 2>/dev/null; do  # the trial's status line, once a second
+      line=$(grep -a '^run_trial: sim ' "$err" 2>/dev/null | tail -n 1)
+      if [ -n "$line" ] && [ "$line" != "$shown" ]; then
+        shown=$line
+        echo "run_experiment: trial $n_done/$n_total ($s seed $seed): ${line#run_trial: }" >&2
+      fi
+      sleep 1
+    done
+    if ! wait "$trial_pid"; then
       failed=$((failed + 1))
       echo "run_experiment: trial $s seed $seed failed (see $OUT/$s.seed_$seed.stderr)" >&2
     fi

@@ -200,7 +200,8 @@ class TrialMonitor(Node):
     def _log_status(self, now: float):
         decided = sum(1 for r in self.robot_ids
                       if r in self.states and self.states[r].decision != -1)
-        rtf = self._rtf(now)
+        # the factor over less than half a wall second says nothing yet
+        rtf = self._rtf(now) if time.monotonic() - self._clock_start[1] >= 0.5 else None
         self.get_logger().info(
             f'status: sim {now:.1f} s, rtf {"-" if rtf is None else f"{rtf:.1f}"}, '
             f'decided {decided}/{len(self.robot_ids)}')
