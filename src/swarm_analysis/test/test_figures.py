@@ -52,7 +52,7 @@ def test_figures_from_a_results_folder(results, tmp_path):
     out = tmp_path / 'figs'
     made = make_figures(results, out)
     axes = {f.name: f.n_axes for f in made}
-    assert axes == {'compare_boxes': 2, 'compare_heatmap': 2, 'eta_boxes': 2, 'fill_boxes': 2,
+    assert axes == {'compare_boxes': 2, 'compare_heatmap': 2, 'eta_boxes': 3, 'fill_boxes': 3,
                     'pso_convergence': 1, 'pso_params': 5}
     for f in made:
         png, pdf = f.paths
@@ -68,8 +68,39 @@ def test_figures_command(results, tmp_path, capsys):
     assert main(['figures', '--results', str(one), '--out', str(out), '--json']) == 0
     doc = json.loads(capsys.readouterr().out)
     assert [(f['name'], f['axes'], len(f['files'])) for f in doc['figures']] == [
-        ('fill_boxes', 2, 2)]
+        ('fill_boxes', 3, 2)]
     empty = tmp_path / 'empty'
     empty.mkdir()
     assert main(['figures', '--results', str(empty), '--out', str(out)]) == 2
     assert main(['figures', '--results', str(tmp_path / 'nope'), '--out', str(out)]) == 2
+
+
+def test_two_workers_draw_the_same_figures(results, tmp_path):
+    one = make_figures(results, tmp_path / 'a', workers=1)
+    two = make_figures(results, tmp_path / 'b', workers=2)
+    assert [(f.name, f.n_axes) for f in one] == [(f.name, f.n_axes) for f in two]
+    with pytest.raises(ValueError, match='workers=0'):
+        make_figures(results, tmp_path / 'c', workers=0)
+
+
+def test_outcomes_mark_censored_trials_and_count_correct_robots():
+    import pandas as pd
+
+    from swarm_analysis.core.figures import caption, trial_outcomes
+
+    t = pd.DataFrame({
+        'strategy': ['none', 'none', 'soft', 'soft'], 'trial': [0, 1, 0, 1], 'seed': 3,
+        'preset': 'paper', 'fill_nominal': 0.48, 'robots': 5, 'n_robots': 5, 'eta': 1000.0,
+        't_end': 600.0, 'value': np.nan,
+        'decision_time': [600.0, 250.0, 420.0, 600.0], 'all_decided': [False, True, True, True],
+        'n_correct': [2, 5, 0, 4], 'accuracy': [0.3, 0.9, 0.05, 0.7]})
+    o = trial_outcomes(t)
+    # the flag, not the time, says censored: trial 1 of soft decided exactly at T_end
+    assert o['censored'].tolist() == [True, False, False, False]
+    assert o['frac_correct'].tolist() == [0.4, 1.0, 0.0, 0.8]
+    assert o['belief_accuracy'].tolist() == [0.3, 0.9, 0.05, 0.7]
+    assert caption(t) == ('paper preset, f = 0.48, 5 robots, \u03b7 = 1000, T_end = 600 s, '
+                          '2 trials per strategy, seed 3')
+    # without the flag, a trial at T_end counts as censored
+    o = trial_outcomes(t.drop(columns=['all_decided']))
+    assert o['censored'].tolist() == [True, False, False, True]

@@ -14,8 +14,11 @@ and the heat map of samples over the tiles. ``--json`` prints the list of files 
 from __future__ import annotations
 
 import argparse
+import os
+from pathlib import Path
 import sys
 
+from swarm_analysis.commands.progress import progress
 from swarm_analysis.core import experiments as ex
 from swarm_analysis.core.figures import make_figures
 
@@ -29,13 +32,20 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument('--results', required=True, metavar='DIR', help='folder of results')
     p.add_argument('--out', required=True, metavar='DIR', help='folder for the figures')
     p.add_argument('--json', action='store_true', help='print the files written as JSON')
+    p.add_argument('--workers', type=int, default=None,
+                   help='processes drawing the figures (default: os.cpu_count())')
+    p.add_argument('--no-progress', action='store_true', help='no progress on stderr')
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     """Draw the figures; 0 on success (2 if there was nothing to draw)."""
-    made = make_figures(args.results, args.out)
+    root = Path(args.results)
+    n = sum(1 for _ in root.rglob('summary.json')) if root.is_dir() else 0
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    with progress('figures', n, 'folder', disable=args.no_progress) as update:
+        made = make_figures(args.results, args.out, update, workers)
     doc = {'command': 'figures', 'figures': [
         {'name': f.name, 'files': [str(p) for p in f.paths], 'axes': f.n_axes} for f in made]}
     if args.json:

@@ -33,6 +33,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 import json
 import math
+import os
 from pathlib import Path
 import time
 from typing import Callable, Sequence
@@ -260,8 +261,10 @@ def run_pipeline(out_dir: str | Path, presets: Sequence[str] = ('paper', 'rugbot
         n_e = budget.trials * len(experiment_settings(p, budget, overrides)[3])
         with _timed(timing, f'{p}/experiments', n_e), bar(f'{p} experiments', n_e) as upd:
             experiment_stage(p, budget, seed, overrides, out / p, executor, fmt, upd)
-    with _timed(timing, 'figures', 0):
-        figs = make_figures(out, out / 'figures')
+    n_folders = sum(1 for _ in out.rglob('summary.json'))
+    workers = max(1, min(int(getattr(executor, 'workers', 1)), os.cpu_count() or 1))
+    with _timed(timing, 'figures', 0), bar('figures', n_folders) as upd:
+        figs = make_figures(out, out / 'figures', upd, workers)
     doc = {'kind': 'timing', 'command': command, 'presets': list(presets),
            'budget': asdict(budget), 'seed': seed, 'params_from': params_from,
            'cmaes': cmaes, 'executor': getattr(executor, 'name', 'inline'),
