@@ -20,7 +20,7 @@ import sys
 
 from swarm_analysis.commands.progress import progress
 from swarm_analysis.core import experiments as ex
-from swarm_analysis.core.figures import make_figures
+from swarm_analysis.core.figures import make_figures, montage
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -35,6 +35,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument('--workers', type=int, default=None,
                    help='processes drawing the figures (default: os.cpu_count())')
     p.add_argument('--no-progress', action='store_true', help='no progress on stderr')
+    p.add_argument('--montage', metavar='FILE.png', default=None,
+                   help='also put every PNG written into one image (two columns)')
     p.set_defaults(func=run)
     return p
 
@@ -46,6 +48,9 @@ def run(args: argparse.Namespace) -> int:
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     with progress('figures', n, 'folder', disable=args.no_progress) as update:
         made = make_figures(args.results, args.out, update, workers)
+    if args.montage and made:
+        montage([f.paths[0] for f in made], args.montage)
+        print(f'wrote {args.montage}', file=sys.stderr)
     doc = {'command': 'figures', 'figures': [
         {'name': f.name, 'files': [str(p) for p in f.paths], 'axes': f.n_axes} for f in made]}
     if args.json:

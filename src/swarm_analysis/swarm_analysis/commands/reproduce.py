@@ -105,8 +105,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the pipeline; 0 on success."""
     budget = budget_from_args(args)
 
-    def bars(desc, total):
-        return progress(f'reproduce {desc}', total, 'trial', disable=args.no_progress)
+    def bars(desc, total, unit='trial'):
+        return progress(f'reproduce {desc}', total, unit, disable=args.no_progress)
 
     with executor_from_args(args) as exe:
         doc = run_pipeline(args.out, args.presets, budget, args.seed, exe, args.params_from,

@@ -329,7 +329,7 @@ def plot_sweep_boxes(trials: pd.DataFrame, param: str, out: Path, name: str,
     t_end = float(np.nanmax(t_end)) if np.isfinite(t_end).any() else None
     rng = stats.stat_rng(seed, 19)
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.4))
-    fig.subplots_adjust(left=0.06, right=0.99, top=0.84, bottom=0.27, wspace=0.3)
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.8, bottom=0.27, wspace=0.3)
     refs = o[np.isnan(vals)]
     for s in [s for s in strategies if (refs['strategy'] == s).any()]:
         sel = refs[refs['strategy'] == s]
@@ -339,20 +339,26 @@ def plot_sweep_boxes(trials: pd.DataFrame, param: str, out: Path, name: str,
             if math.isfinite(lo):
                 ax.axhspan(lo, hi, color=STRATEGY_COLOR[s], alpha=0.12, lw=0, zorder=0)
     for si, s in enumerate(strategies):
-        xs, means, pct, pct_lo, pct_hi, pxs = [], [], [], [], [], []
+        # one scatter / errorbar call per strategy and panel (artists are the drawing cost)
+        dots = {0: ([], [], []), 1: ([], [], [])}        # x, y, censored
+        bars = {0: ([], [], [], []), 1: ([], [], [], [])}  # x, mean, minus, plus
+        pct, pct_lo, pct_hi, pxs = [], [], [], []
         for gi, g in enumerate(finite):
             sel = o[(o['strategy'] == s) & (vals == g)]
             if not len(sel):
                 continue
             x = gi + (si - (len(strategies) - 1) / 2) * width
-            for ax, col in ((axes[0], 'decision_time'), (axes[1], 'frac_correct')):
-                _dots(ax, x - width * 0.22, sel[col], sel['censored'], STRATEGY_COLOR[s],
-                      width * 0.35, 8)
-                m, ci = _mean_ci(sel[col], rng)
-                _mean_bar(ax, x + width * 0.18, m, ci, color=STRATEGY_COLOR[s])
-                if col == 'decision_time':
-                    xs.append(x + width * 0.18)
-                    means.append(m)
+            for k, col in enumerate(('decision_time', 'frac_correct')):
+                v = sel[col].to_numpy(dtype=float)
+                dots[k][0].extend(x - width * 0.22 + _offsets(len(v), width * 0.35))
+                dots[k][1].extend(v)
+                dots[k][2].extend(sel['censored'].to_numpy(dtype=bool))
+                m, (lo, hi) = _mean_ci(v, rng)
+                if math.isfinite(m):
+                    bars[k][0].append(x + width * 0.18)
+                    bars[k][1].append(m)
+                    bars[k][2].append(m - lo if math.isfinite(lo) else 0.0)
+                    bars[k][3].append(hi - m if math.isfinite(hi) else 0.0)
             base = o[(o['strategy'] == BASELINE) & (vals == g)]
             if not len(base):
                 base = refs[refs['strategy'] == BASELINE]
@@ -364,11 +370,22 @@ def plot_sweep_boxes(trials: pd.DataFrame, param: str, out: Path, name: str,
                     lo, hi = ch['pct_ci']
                     pct_lo.append(ch['pct'] - lo if math.isfinite(lo) else 0.0)
                     pct_hi.append(hi - ch['pct'] if math.isfinite(hi) else 0.0)
-        if len(xs) > 1:
-            axes[0].plot(xs, means, color=STRATEGY_COLOR[s], lw=0.8, alpha=0.7, zorder=2)
+        c = STRATEGY_COLOR[s]
+        for k in (0, 1):
+            dx, dy, dc = (np.asarray(a) for a in dots[k])
+            if dx.size:
+                dc = dc.astype(bool)
+                axes[k].scatter(dx[~dc], dy[~dc], s=8, color=c, alpha=0.55, lw=0, zorder=2)
+                if dc.any():
+                    axes[k].scatter(dx[dc], dy[dc], s=18, facecolors='none', edgecolors=c,
+                                    marker='^', lw=0.8, zorder=2)
+            bx, bm, bl, bh = bars[k]
+            if bx:
+                axes[k].errorbar(bx, bm, yerr=[bl, bh], fmt='D-' if k == 0 else 'D', ms=5,
+                                 capsize=4, color=c, lw=1.2, zorder=3)
         if pxs:
             axes[2].errorbar(pxs, pct, yerr=[pct_lo, pct_hi], fmt='D', ms=4, capsize=3,
-                             color=STRATEGY_COLOR[s], lw=1.2)
+                             color=c, lw=1.2)
     axes[2].axhline(0.0, color='k', lw=0.6)
     if t_end:
         axes[0].axhline(t_end, ls='--', color='0.5', lw=0.8, zorder=1)
@@ -546,6 +563,35 @@ def figures_for(folder: Path, out: Path, name: str) -> list:
             note = caption(trials) if trials is not None else ''
             made.append(plot_heatmap(s, out, f'{name}_heatmap', note=note))
     return made
+
+
+def montage(pngs, out: str | Path, columns: int = 2, tile_px: int = 900) -> Path:
+    """One PNG of ``pngs`` in a grid, ``columns`` wide, each scaled to ``tile_px`` wide."""
+    from PIL import Image
+
+    if not pngs:
+        raise ValueError('montage: no figures to put together')
+    if columns < 1 or tile_px < 50:
+        raise ValueError(f'columns={columns}, tile_px={tile_px}: need columns >= 1 and '
+                         'tile_px >= 50')
+    tiles = []
+    for p in pngs:
+        with Image.open(p) as im:
+            im = im.convert('RGB')
+            h = max(1, round(im.height * tile_px / im.width))
+            tiles.append(im.resize((tile_px, h), Image.LANCZOS))
+    rows = [tiles[i:i + columns] for i in range(0, len(tiles), columns)]
+    heights = [max(t.height for t in row) for row in rows]
+    sheet = Image.new('RGB', (columns * tile_px, sum(heights)), 'white')
+    y = 0
+    for row, h in zip(rows, heights):
+        for k, t in enumerate(row):
+            sheet.paste(t, (k * tile_px, y))
+        y += h
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sheet.save(out, optimize=True)
+    return out
 
 
 def make_figures(results_dir: str | Path, out_dir: str | Path, progress=None,

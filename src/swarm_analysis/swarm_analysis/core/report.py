@@ -214,7 +214,8 @@ def run_pipeline(out_dir: str | Path, presets: Sequence[str] = ('paper', 'rugbot
                  command: str = '') -> dict:
     """Run every stage (module doc); returns the timing document (also in timing.json).
 
-    ``progress_factory(desc, total)`` may return a context manager yielding ``update(n)``.
+    ``progress_factory(desc, total[, unit])`` may return a context manager yielding
+    ``update(n)`` (unit 'trial' unless given: 'folder' for the figures).
     """
     if params_from not in ('pso', 'preset'):
         raise ValueError(f"params_from={params_from!r} is not allowed: must be 'pso' or "
@@ -224,11 +225,12 @@ def run_pipeline(out_dir: str | Path, presets: Sequence[str] = ('paper', 'rugbot
     timing: dict = {}
     wall0 = time.perf_counter()
 
-    def bar(desc, total):
+    def bar(desc, total, unit='trial'):
         if progress_factory is None:
             import contextlib
             return contextlib.nullcontext(None)
-        return progress_factory(desc, total)
+        return progress_factory(desc, total, unit) if unit != 'trial' else \
+            progress_factory(desc, total)
 
     for p in presets:
         variant = p
@@ -263,7 +265,7 @@ def run_pipeline(out_dir: str | Path, presets: Sequence[str] = ('paper', 'rugbot
             experiment_stage(p, budget, seed, overrides, out / p, executor, fmt, upd)
     n_folders = sum(1 for _ in out.rglob('summary.json'))
     workers = max(1, min(int(getattr(executor, 'workers', 1)), os.cpu_count() or 1))
-    with _timed(timing, 'figures', 0), bar('figures', n_folders) as upd:
+    with _timed(timing, 'figures', 0), bar('figures', n_folders, 'folder') as upd:
         figs = make_figures(out, out / 'figures', upd, workers)
     doc = {'kind': 'timing', 'command': command, 'presets': list(presets),
            'budget': asdict(budget), 'seed': seed, 'params_from': params_from,
