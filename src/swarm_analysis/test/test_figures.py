@@ -104,3 +104,23 @@ def test_outcomes_mark_censored_trials_and_count_correct_robots():
     # without the flag, a trial at T_end counts as censored
     o = trial_outcomes(t.drop(columns=['all_decided']))
     assert o['censored'].tolist() == [True, False, False, True]
+
+
+def test_montage_puts_the_figures_in_a_grid(results, tmp_path):
+    from PIL import Image
+
+    from swarm_analysis.core.figures import montage
+
+    made = make_figures(results, tmp_path / 'figs')
+    pngs = [f.paths[0] for f in made]
+    out = montage(pngs, tmp_path / 'm.png', columns=2, tile_px=300)
+    with Image.open(out) as im:
+        assert im.width == 600
+        heights = []
+        for p in pngs:
+            with Image.open(p) as f:
+                heights.append(round(f.height * 300 / f.width))
+        rows = [max(heights[i:i + 2]) for i in range(0, len(heights), 2)]
+        assert im.height == sum(rows)
+    with pytest.raises(ValueError, match='no figures'):
+        montage([], tmp_path / 'n.png')

@@ -233,6 +233,16 @@ def _legend_handles(plt, with_belief=True, t_end=True):
     return h
 
 
+def _time_axis(ax, o: pd.DataFrame, t_end: float | None) -> None:
+    """Decision-time axis from 0: up to T_end (dashed) when a trial is censored, else to
+    just above the slowest trial."""
+    top = float(np.nanmax(o['decision_time'])) if len(o) else 1.0
+    if t_end and o['censored'].any():
+        ax.axhline(t_end, ls='--', color='0.5', lw=0.8, zorder=1)
+        top = t_end
+    ax.set_ylim(0, max(top, 1e-9) * 1.06)
+
+
 def _change(doc: dict, s: str, base: str, trials_s, trials_b, rng) -> dict | None:
     """% change of mean decision time of ``s`` against ``base`` (summary's, else computed)."""
     ch = (doc.get(s) or {}).get('change_vs', {}).get(base, {}).get('decision_time') \
@@ -289,9 +299,7 @@ def plot_strategy_boxes(trials: pd.DataFrame, out: Path, name: str, title: str =
                 _change(doc, s, base, sel, o[o['strategy'] == base], rng)))
     axes[0].set_ylabel('decision time (s)')
     axes[0].set_title('decision time of the swarm (last robot decided)', fontsize=9)
-    if t_end:
-        axes[0].axhline(t_end, ls='--', color='0.5', lw=0.8, zorder=1)
-        axes[0].set_ylim(0, t_end * 1.06)
+    _time_axis(axes[0], o, t_end)
     axes[1].set_ylabel('fraction of robots correct')
     axes[1].set_ylim(-0.05, 1.05)
     axes[1].set_title('accuracy: robots with the correct final decision', fontsize=9)
@@ -304,8 +312,9 @@ def plot_strategy_boxes(trials: pd.DataFrame, out: Path, name: str, title: str =
     others = ', '.join(STRATEGY_LABEL[s] for s in strategies if s != base)
     fig.text(0.08, 0.035, f'% under {others}: change of mean decision time against '
              f'{STRATEGY_LABEL[base]}, paired bootstrap 95 % CI', fontsize=CAPTION_SIZE)
-    fig.legend(handles=_legend_handles(plt, t_end=t_end is not None), loc='lower center',
-               bbox_to_anchor=(0.5, 0.08), ncol=3, fontsize=7.5, frameon=False)
+    handles = _legend_handles(plt, t_end=bool(t_end) and bool(o['censored'].any()))
+    fig.legend(handles=handles, loc='lower center', bbox_to_anchor=(0.5, 0.08), ncol=3,
+               fontsize=7.5, frameon=False)
     fig.suptitle(title or 'Decision time and accuracy by information-sharing strategy',
                  fontsize=11)
     _caption_at(fig, 0.905, caption(trials))
@@ -387,9 +396,7 @@ def plot_sweep_boxes(trials: pd.DataFrame, param: str, out: Path, name: str,
             axes[2].errorbar(pxs, pct, yerr=[pct_lo, pct_hi], fmt='D', ms=4, capsize=3,
                              color=c, lw=1.2)
     axes[2].axhline(0.0, color='k', lw=0.6)
-    if t_end:
-        axes[0].axhline(t_end, ls='--', color='0.5', lw=0.8, zorder=1)
-        axes[0].set_ylim(0, t_end * 1.06)
+    _time_axis(axes[0], o, t_end)
     axes[1].set_ylim(-0.05, 1.05)
     axes[0].set_ylabel('decision time (s)')
     axes[1].set_ylabel('fraction of robots correct')
@@ -410,7 +417,8 @@ def plot_sweep_boxes(trials: pd.DataFrame, param: str, out: Path, name: str,
     if len(refs):
         handles.append(Line2D([], [], ls='-.', color='0.3',
                               label='reference (independent of the value): mean, 95 % band'))
-    handles += _legend_handles(plt, with_belief=False, t_end=t_end is not None)
+    handles += _legend_handles(plt, with_belief=False,
+                               t_end=bool(t_end) and bool(o['censored'].any()))
     for h in handles:
         if h.get_label() == 'mean, 95 % CI':
             h.set_label('mean, 95 % CI (strategy colour)')
@@ -590,7 +598,7 @@ def montage(pngs, out: str | Path, columns: int = 2, tile_px: int = 900) -> Path
         y += h
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    sheet.save(out, optimize=True)
+    sheet.quantize(256).save(out, optimize=True)   # figures have few colours: 256 suffice
     return out
 
 
