@@ -85,8 +85,8 @@ def test_the_script_runs_the_whole_trial_and_leaves_a_sim_trials_files(trial):
     # real time: the bridge's trial clock runs at the wall's rate
     assert result['rtf'] == pytest.approx(1.0, abs=0.05)
     names = [line.split()[0] for line in (out / 'pids.txt').read_text().splitlines()]
-    assert set(names) == {'recorder', 'trial_monitor', 'virtual_swarm', 'radio_bridge',
-                          *[f'robot_{i}' for i in range(1, N + 1)]}
+    assert set(names) == {'recorder', 'trial_monitor', 'dashboard', 'virtual_swarm',
+                          'radio_bridge', *[f'robot_{i}' for i in range(1, N + 1)]}
     for line in (out / 'pids.txt').read_text().splitlines():
         with pytest.raises(ProcessLookupError):
             os.kill(int(line.split()[1]), 0)               # every process was stopped
