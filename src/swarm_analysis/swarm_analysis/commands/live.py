@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from swarm_analysis.commands.progress import progress
 from swarm_analysis.core.experiments import summarize
 from swarm_analysis.core.live import batch_twin, load_live_results
 
@@ -105,7 +106,11 @@ def paired_robots(records: list[dict], twins: list[dict]) -> dict:
 
 def run_live_vs_batch(args) -> int:
     records = load_live_results(args.dir)
-    twins = [batch_twin(r['path']) for r in records]
+    twins = []
+    with progress('live-vs-batch', len(records), 'trial', disable=args.no_progress) as update:
+        for r in records:
+            twins.append(batch_twin(r['path']))
+            update(1)
     res = compare_live_batch(records, twins)
     if args.out:
         lines = ['| strategy | trials | live mean (s) | batch mean (s) | KS D | KS p | '
@@ -135,6 +140,7 @@ def add_parser(sub) -> None:
     q.add_argument('dir', help='folder of live trials (each with result.json, params.yaml)')
     q.add_argument('--json', action='store_true', help='print the comparison as JSON')
     q.add_argument('--out', help='write a markdown table here')
+    q.add_argument('--no-progress', action='store_true', help='no progress on stderr')
     q.add_argument('--strict', action='store_true',
                    help='exit 1 if a strategy differs at the 1 %% level')
     q.set_defaults(func=run_live_vs_batch)
