@@ -57,6 +57,7 @@ from swarm_analysis.core.experiments import find_table, read_table
 STRATEGY_LABEL = {'none': 'u\u207b', 'positive': 'u\u207a', 'soft': 'u\u02e2'}
 STRATEGY_COLOR = {'none': 'C0', 'positive': 'C1', 'soft': 'C2'}
 BASELINE = 'none'
+OPTIMIZER_LABEL = {'pso': 'PSO', 'cmaes': 'CMA-ES'}
 PARAM_LABEL = {'gamma0_ms': '\u03b3\u2080 (ms)', 'gamma_ms': '\u03b3 (ms)',
                'tau_ms': '\u03c4 (ms)', 'theta_c_mm': '\u03b8_c (mm)',
                'theta_o': '\u03b8_o'}
@@ -442,8 +443,10 @@ def _optimiser_caption(doc: dict) -> str:
                      if isinstance(st.get('t_end'), (int, float)) else
                      f'{st.get("preset", "?")} preset')
     if op:
-        parts.append(f'{op.get("particles", "?")} particles x {op.get("evals", "?")} '
-                     f'evaluations, {op.get("iterations", "?")} iterations')
+        who = (f'{op["particles"]} particles' if 'particles' in op else
+               f'population {op.get("popsize", "?")}')
+        parts.append(f'{who} x {op.get("evals", "?")} evaluations, '
+                     f'{op.get("iterations", "?")} iterations')
     if 'trials' in doc:
         parts.append(f'{doc["trials"]} trials')
     if 'seed' in doc:
@@ -478,7 +481,7 @@ def plot_convergence(history: pd.DataFrame, out: Path, name: str, title: str = '
     ax.grid(lw=0.3, alpha=0.5)
     fig.legend(loc='lower center', bbox_to_anchor=(0.5, 0.0), ncol=2, fontsize=7.5,
                frameon=False)
-    opt_name = str(doc.get('optimizer', '')).upper() or 'optimiser'
+    opt_name = OPTIMIZER_LABEL.get(doc.get('optimizer'), 'optimiser')
     fig.suptitle(title or f'{opt_name}: cost of every evaluation and the best so far',
                  fontsize=11)
     _caption_at(fig, 0.9, _optimiser_caption(doc))
@@ -497,7 +500,7 @@ def plot_param_progress(history: pd.DataFrame, names, out: Path, name: str,
     for ax, n in zip(axes[0], names):
         m = g[n].mean()
         s = g[n].std(ddof=0)
-        ax.plot(m.index, m.to_numpy(), color='C0', label='mean over the particles')
+        ax.plot(m.index, m.to_numpy(), color='C0', label='mean over the particles (population)')
         ax.fill_between(m.index, (m - s).to_numpy(), (m + s).to_numpy(), color='C0',
                         alpha=0.25, lw=0, label='+- 1 std')
         if reference and n in reference:
@@ -510,7 +513,7 @@ def plot_param_progress(history: pd.DataFrame, names, out: Path, name: str,
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc='lower center', bbox_to_anchor=(0.5, 0.0), ncol=3,
                fontsize=7.5, frameon=False)
-    opt_name = str((doc or {}).get('optimizer', '')).upper() or 'optimiser'
+    opt_name = OPTIMIZER_LABEL.get((doc or {}).get('optimizer'), 'optimiser')
     fig.suptitle(title or f'{opt_name}: the parameters over the iterations', fontsize=11)
     _caption_at(fig, 0.86, _optimiser_caption(doc or {}))
     return _save(fig, out, name)
