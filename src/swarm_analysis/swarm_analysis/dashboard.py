@@ -124,7 +124,7 @@ class Dashboard(Node):
 
     def _on(self, topic: str, msg):
         try:
-            ev = dash.to_event(topic, msg, self.sim_now())
+            ev = dash.to_event(topic, msg)
         except ValueError as exc:
             self.malformed += 1
             self.get_logger().warning(f'malformed message ignored ({self.malformed} so far): '

@@ -4,7 +4,7 @@ they build, bag replay, and the MarkerArray content for RViz / Foxglove.
 A message is read by its fields only (duck typing), so the same functions take rclpy messages
 in the ``dashboard`` node and the messages ``swarm_analysis.core.bagio`` reads from a bag.
 
-- ``to_event(topic, msg, t)`` turns one message of a topic the dashboard watches into a plain
+- ``to_event(topic, msg)`` turns one message of a topic the dashboard watches into a plain
   dict (``kind`` = arena | poses | state | broadcast | result), JSON-ready (NaN -> None).
 - ``TrialView`` applies events and answers ``snapshot()`` (everything, for a page that just
   connected) and ``frame(cursor)`` (what changed since the cursor, for the pages' updates).
@@ -68,11 +68,10 @@ def watched_topics(poses_topic: str = '/sim/poses') -> tuple:
     return ('/arena', poses_topic, '/swarm/broadcast', '/trial/result')
 
 
-def to_event(topic: str, msg, t: float | None = None) -> dict | None:
-    """The event of ``msg`` on ``topic`` (None for a topic the dashboard does not show).
-
-    ``t`` is the time the message was received (sim s); events whose message carries a stamp
-    use the stamp. Raises ValueError for a message that does not fit its topic.
+def to_event(topic: str, msg) -> dict | None:
+    """The event of ``msg`` on ``topic`` (None for a topic the dashboard does not show); its
+    time ``t`` is the message's own stamp. Raises ValueError for a message that does not fit
+    its topic.
     """
     try:
         if topic == '/arena':
@@ -332,10 +331,9 @@ def events_from_messages(messages, poses_topic: str = '/sim/poses') -> tuple:
     """[(t, event)] of (topic, t, msg) triples (e.g. from a bag), and how many did not fit."""
     out, bad = [], 0
     for topic, t, msg in messages:
-        if topic == poses_topic or topic in watched_topics(poses_topic) or \
-                _STATE_TOPIC.match(topic):
+        if topic in watched_topics(poses_topic) or _STATE_TOPIC.match(topic):
             try:
-                ev = to_event(topic, msg, t)
+                ev = to_event(topic, msg)
             except ValueError:
                 bad += 1
                 continue
