@@ -14,6 +14,7 @@ import itertools
 import json
 from pathlib import Path
 import shutil
+import tempfile
 import time
 import urllib.request
 
@@ -39,8 +40,8 @@ class Browser:
     """One Chromium process on one page."""
 
     def __init__(self, url: str, procs, workdir: Path, timeout_s: float = 60.0):
-        profile = Path(workdir) / 'chromium-profile'
-        profile.mkdir(parents=True, exist_ok=True)
+        Path(workdir).mkdir(parents=True, exist_ok=True)
+        profile = Path(tempfile.mkdtemp(prefix='chromium-profile-', dir=workdir))  # fresh
         self._procs = procs
         self.log = open(Path(workdir) / 'chromium.log', 'w')
         self.proc = procs.start([find_chromium(), *FLAGS, f'--user-data-dir={profile}', url],
@@ -55,8 +56,12 @@ class Browser:
         port = int(port_file.read_text().split()[0])
         ws_url = None
         while ws_url is None:
-            with urllib.request.urlopen(f'http://127.0.0.1:{port}/json/list', timeout=10) as r:
-                pages = [t for t in json.load(r) if t.get('type') == 'page']
+            try:
+                with urllib.request.urlopen(f'http://127.0.0.1:{port}/json/list',
+                                            timeout=10) as r:
+                    pages = [t for t in json.load(r) if t.get('type') == 'page']
+            except OSError:
+                pages = []      # the port is written just before it listens
             if pages:
                 ws_url = pages[0]['webSocketDebuggerUrl']
             elif time.monotonic() > end:

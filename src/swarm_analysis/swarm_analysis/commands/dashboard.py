@@ -7,7 +7,8 @@ Example::
 Reads the bag's /arena, /sim/poses (or ``--poses-topic /tracker/poses``), /robot_<i>/state,
 /swarm/broadcast and /trial/result (``swarm_analysis.core.bagio``) and serves the same page
 as the live ``dashboard`` node (default http://127.0.0.1:8080/), with play / pause / speed /
-seek controls; the clock is the trial's (the bag's receive times). Runs until Ctrl-C. The
+seek controls; the clock is the trial's (the bag's receive times) and runs only while a page
+is open. Runs until Ctrl-C. The
 first line on stdout is the page's URL (``--port 0`` takes any free port).
 """
 
@@ -63,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
     last = [None]
 
     def tick(wall: float) -> None:
-        if last[0] is not None:
+        # the replay's clock runs only while a page is open (so nobody misses the start)
+        if last[0] is not None and server.clients > 0:
             replay.advance(wall - last[0])
         last[0] = wall
 
