@@ -14,25 +14,16 @@
 set -uo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
+if [ ! -f "$ROOT/install/setup.bash" ]; then SETUP_QUIET=1 bash "$ROOT/scripts/setup.sh" || exit 2; fi
+# shellcheck disable=SC1091
+source "$ROOT/scripts/env.sh"
 die() { echo "run_experiment: $*" >&2; exit 2; }
-TRIALS="" SEED=1 STRATEGIES="none positive soft" FILL=0.48 ROBOTS=5 OUT="" PASS=()
-while [ $# -gt 0 ]; do
-  case "$1" in
-    --trials) TRIALS="${2:-}"; shift 2 ;;
-    --seed) SEED="${2:-}"; shift 2 ;;
-    --strategies) STRATEGIES="${2:-}"; shift 2 ;;
-    --fill) FILL="${2:-}"; shift 2 ;;
-    --robots) ROBOTS="${2:-}"; shift 2 ;;
-    --out) OUT="${2:-}"; shift 2 ;;
-    -h|--help) sed -n '2,12p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
-    *) PASS+=("$1"); shift ;;
-  esac
-done
-[[ "$TRIALS" =~ ^[0-9]+$ ]] && [ "$TRIALS" -ge 1 ] || die "--trials '$TRIALS' is not allowed: give an integer >= 1"
-[[ "$SEED" =~ ^[0-9]+$ ]] || die "--seed '$SEED' is not allowed: give a non-negative integer"
-for s in $STRATEGIES; do
-  case "$s" in none|positive|soft) ;; *) die "strategy '$s' is not allowed: use none, positive, soft" ;; esac
-done
+# the options (and the run_trial.sh options passed on, for every strategy) are parsed and
+# checked by one Python module: a bad one is one line and exit 2, before any trial starts
+HELP="" PASS=()
+ASSIGN=$(python -m swarm_analysis.launch_params experiment "$@") || exit 2
+eval "$ASSIGN"
+if [ -n "$HELP" ]; then sed -n '2,12p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0; fi
 OUT="${OUT:-results/live_$(date +%Y%m%d_%H%M%S)}"
 mkdir -p "$OUT" || die "cannot create '$OUT'"
 
@@ -66,8 +57,6 @@ for s in $STRATEGIES; do
     fi
   done
 done
-# shellcheck disable=SC1091
-source "$ROOT/scripts/env.sh"
 swarm-analysis live-summary "$OUT" --json
 rc=$?
 [ "$failed" -eq 0 ] || { echo "run_experiment: $failed trial(s) failed" >&2; exit 1; }

@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # One live trial through the full ROS 2 stack: every node its own process, started with ros2 run.
 #
-#   scripts/run_trial.sh --strategy none|positive|soft [--eta E] --fill F --seed S --robots N
-#                        [--rtf R] [--t-end T] --out DIR [options]
+#   scripts/run_trial.sh --fill F --seed S --robots N --out DIR [--strategy none|positive|soft]
+#                        [--eta E] [--rtf R] [--t-end T] [options]
 #
+# The options are parsed and the parameters resolved by swarm_analysis.launch_params (preset <
+# --params file < flags; a flag that disagrees with the file is an error), which writes
+# DIR/params.yaml, the one parameter file of every node.
 # Starts the recorder (ros2 bag record -> DIR/bag: every topic; with the sim backend the sim's
 # ToF streams only with --record-sensors), trial_monitor, N robot_node
 # processes and the sim_node (or, --backend bridge, radio_bridge and the virtual_swarm it talks
@@ -21,24 +24,29 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 
 usage() {
   cat <<USAGE
-usage: run_trial.sh --strategy none|positive|soft --fill F --seed S --robots N --out DIR
+usage: run_trial.sh --fill F --seed S --robots N --out DIR [--strategy none|positive|soft]
                     [--eta E] [--rtf R] [--t-end T] [--preset paper|rugbotsim]
                     [--params FILE.yaml] [--sensor ideal|gamma|accelerometer] [--loss P]
                     [--lockstep] [--backend sim|bridge] [--no-record] [--record-sensors]
                     [--domain ID]
                     [--timeout S] [--camera] [--port DEV] [--world FILE] [--radio-loss P]
                     [--dashboard] [--dashboard-port P]
-  --strategy   information sharing: none (u-), positive (u+), soft (u^s)
-  --eta        soft-feedback eta (default 1000)
+  --strategy   information sharing: none (u-), positive (u+), soft (u^s) (default: the
+               preset's, soft)
+  --eta        soft-feedback eta (default: the preset's: paper 1000, rugbotsim 1500)
   --fill       fraction of vibrating tiles, 0..1 (rounded to whole tiles)
   --seed       trial seed (pattern, start poses, motor offsets, robot streams)
-  --robots     number of robots, 1..100
+  --robots     number of robots, 1..250
   --rtf        real-time factor (sim default 20; ignored with --lockstep; bridge default 1, the
                virtual robots and the bridge's /clock both run at it)
   --t-end      trial time limit, s of sim time (default 1200)
   --out        output folder (created; must not hold a previous trial)
-  --preset     robot parameter preset (default paper)
-  --params     YAML of robot parameter overrides (flat names, docs/algorithm.md)
+  --preset     robot parameter preset: paper (default) or rugbotsim; it gives every robot
+               parameter that neither --params nor a flag sets
+  --params     YAML of robot parameters (flat names, docs/parameters.md; e.g. the
+               best_params.yaml of swarm-analysis pso, or a trial's params.yaml) on top of the
+               preset; a flag wins over it only where both agree: a flag and the file that set
+               one parameter to different values are an error naming both
   --sensor     sim sensor model of the sample windows: ideal (clean, tile under the centre),
                gamma (the authors' drawn energies) or accelerometer (fitted to the real robots)
   --loss       broadcast drop probability applied by each receiving robot, 0..1 (default 0)
@@ -51,7 +59,7 @@ usage: run_trial.sh --strategy none|positive|soft --fill F --seed S --robots N -
                poses; they are most of the messages and cost the trial speed,
                docs/live-trial.md). The bridge backend always records its sensor streams.
   --domain     ROS_DOMAIN_ID (default: random in 1..101)
-  --timeout    wall-clock limit of the whole trial, s (default 1800)
+  --timeout    wall-clock limit of the whole trial, whole s (default 1800)
   --camera     the sim renders the overhead camera and camera_node tracks the robots in it
                (/tracker/poses, /robot_<i>/pose_tracked); sim backend only, keep --rtf low
   --port       bridge backend with real robots: the radio gateway's serial device (no
@@ -66,118 +74,22 @@ USAGE
 }
 
 die() { echo "run_trial: $*" >&2; exit 2; }
-is_num() { [[ "$1" =~ ^[0-9]*\.?[0-9]+([eE][-+]?[0-9]+)?$ ]]; }
-is_int() { [[ "$1" =~ ^[0-9]+$ ]]; }
-as_float() { case "$1" in *[.eE]*) echo "$1" ;; *) echo "$1.0" ;; esac; }  # ROS double params
-
-STRATEGY="" ETA=1000 FILL="" SEED="" ROBOTS="" RTF=20 T_END=1200 OUT="" PRESET=paper
-PARAMS="" SENSOR=ideal LOSS=0 LOCKSTEP=false BACKEND=sim RECORD=true DOMAIN="" TIMEOUT=1800
-CAMERA=false PORT="" WORLD="" RADIO_LOSS=0 RTF_SET=false RECORD_SENSORS=false HTTP_PORT=-1
-while [ $# -gt 0 ]; do
-  case "$1" in
-    --strategy) STRATEGY="${2:-}"; shift 2 ;;
-    --eta) ETA="${2:-}"; shift 2 ;;
-    --fill) FILL="${2:-}"; shift 2 ;;
-    --seed) SEED="${2:-}"; shift 2 ;;
-    --robots) ROBOTS="${2:-}"; shift 2 ;;
-    --rtf) RTF="${2:-}"; RTF_SET=true; shift 2 ;;
-    --t-end) T_END="${2:-}"; shift 2 ;;
-    --out) OUT="${2:-}"; shift 2 ;;
-    --preset) PRESET="${2:-}"; shift 2 ;;
-    --params) PARAMS="${2:-}"; shift 2 ;;
-    --sensor) SENSOR="${2:-}"; shift 2 ;;
-    --loss) LOSS="${2:-}"; shift 2 ;;
-    --lockstep) LOCKSTEP=true; shift ;;
-    --backend) BACKEND="${2:-}"; shift 2 ;;
-    --no-record) RECORD=false; shift ;;
-    --record-sensors) RECORD_SENSORS=true; shift ;;
-    --domain) DOMAIN="${2:-}"; shift 2 ;;
-    --timeout) TIMEOUT="${2:-}"; shift 2 ;;
-    --camera) CAMERA=true; shift ;;
-    --port) PORT="${2:-}"; shift 2 ;;
-    --world) WORLD="${2:-}"; shift 2 ;;
-    --radio-loss) RADIO_LOSS="${2:-}"; shift 2 ;;
-    --dashboard) [ "$HTTP_PORT" -ge 0 ] || HTTP_PORT=8080; shift ;;
-    --dashboard-port) HTTP_PORT="${2:-}"; shift 2 ;;
-    -h|--help) usage; exit 0 ;;
-    *) usage >&2; die "unknown argument '$1'" ;;
-  esac
-done
-
-case "$STRATEGY" in none|positive|soft) ;; *) die "--strategy '$STRATEGY' is not allowed: use none, positive or soft" ;; esac
-is_num "$ETA" || die "--eta '$ETA' is not a non-negative number"
-is_num "$FILL" && awk "BEGIN{exit !($FILL >= 0 && $FILL <= 1)}" || die "--fill '$FILL' is not allowed: give a number in [0, 1]"
-is_int "$SEED" || die "--seed '$SEED' is not allowed: give a non-negative integer"
-is_int "$ROBOTS" && [ "$ROBOTS" -ge 1 ] && [ "$ROBOTS" -le 100 ] || die "--robots '$ROBOTS' is not allowed: give an integer in [1, 100]"
-is_num "$RTF" && awk "BEGIN{exit !($RTF > 0)}" || die "--rtf '$RTF' is not allowed: give a number > 0"
-is_num "$T_END" && awk "BEGIN{exit !($T_END > 0)}" || die "--t-end '$T_END' is not allowed: give a number > 0"
-is_num "$LOSS" && awk "BEGIN{exit !($LOSS >= 0 && $LOSS <= 1)}" || die "--loss '$LOSS' is not allowed: give a number in [0, 1]"
-case "$PRESET" in paper|rugbotsim) ;; *) die "--preset '$PRESET' is not allowed: use paper or rugbotsim" ;; esac
-case "$SENSOR" in ideal|gamma|accelerometer) ;; *) die "--sensor '$SENSOR' is not allowed: use ideal, gamma or accelerometer" ;; esac
-case "$BACKEND" in sim|bridge) ;; *) die "--backend '$BACKEND' is not allowed: use sim or bridge" ;; esac
-[ "$CAMERA" = false ] || [ "$BACKEND" = sim ] || die "--camera needs --backend sim (sim_node renders the frames)"
-[ "$SENSOR" != gamma ] || [ "$BACKEND" = sim ] || die "--sensor gamma needs --backend sim (the virtual robots stream ideal or accelerometer samples)"
-is_int "$TIMEOUT" || die "--timeout '$TIMEOUT' is not allowed: give whole seconds"
-[ "$HTTP_PORT" = -1 ] || { is_int "$HTTP_PORT" && [ "$HTTP_PORT" -le 65535 ]; } || die "--dashboard-port '$HTTP_PORT' is not allowed: give a port in [0, 65535]"
-if [ "$BACKEND" = bridge ]; then
-  [ "$RTF_SET" = true ] || RTF=1
-  [ "$LOCKSTEP" = false ] || die "--lockstep needs --backend sim (the bridge runs in real time)"
-  is_num "$RADIO_LOSS" && awk "BEGIN{exit !($RADIO_LOSS >= 0 && $RADIO_LOSS <= 1)}" || die "--radio-loss '$RADIO_LOSS' is not allowed: give a number in [0, 1]"
-  awk "BEGIN{exit !($RTF >= 0.1 && $RTF <= 10)}" || die "--rtf '$RTF' is not allowed with --backend bridge: give a number in [0.1, 10]"
-  [ -z "$WORLD" ] || [ -f "$WORLD" ] || die "--world '$WORLD': no such file"
-  if [ -n "$PORT" ]; then
-    [ -e "$PORT" ] || die "--port '$PORT': no such device"
-    [ -n "$WORLD" ] || die "--port needs --world FILE: the physical arena's vibrating tiles (world.txt)"
-    awk "BEGIN{exit !($RTF == 1)}" || die "--rtf '$RTF' is not allowed with --port: real robots run in real time (1)"
-  fi
-else
-  [ -z "$PORT$WORLD" ] && [ "$RADIO_LOSS" = 0 ] || die "--port, --world and --radio-loss need --backend bridge"
-fi
-[ -n "$OUT" ] || die "--out DIR is required"
-[ -z "$PARAMS" ] || [ -f "$PARAMS" ] || die "--params '$PARAMS': no such file"
-if [ -e "$OUT/result.json" ] || [ -e "$OUT/bag" ]; then die "--out '$OUT' already holds a trial: choose a new folder"; fi
-mkdir -p "$OUT/logs" || die "cannot create '$OUT'"
-OUT=$(cd "$OUT" && pwd)
 
 if [ ! -f "$ROOT/install/setup.bash" ]; then SETUP_QUIET=1 bash "$ROOT/scripts/setup.sh" || exit 2; fi
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
+# every option is parsed and checked, the parameters resolved (preset < --params < flags) and
+# DIR/params.yaml written by one Python module; a bad option is one line and exit 2
+HELP=""
+ASSIGN=$(python -m swarm_analysis.launch_params trial "$@") || exit 2
+eval "$ASSIGN"
+if [ -n "$HELP" ]; then usage; exit 0; fi
+
 export ROS_DOMAIN_ID="${DOMAIN:-$(( 1 + RANDOM % 101 ))}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export SWARM_DIE_WITH_PARENT=1   # nodes exit if this script dies without stopping them
 export PYTHONUNBUFFERED=1
-
-# one parameter file for every node (STYLE.md 11)
 ROBOT_IDS=$(seq -s, 1 "$ROBOTS")
-PARAM_FILE="$OUT/params.yaml"
-{
-  echo "# parameters of this trial, for every node: ros2 run <pkg> <exe> --ros-args --params-file $PARAM_FILE"
-  echo "/**:"
-  echo "  ros__parameters:"
-  echo "    use_sim_time: true"
-  echo "    preset: $PRESET"
-  echo "    strategy: $STRATEGY"
-  echo "    eta: $(as_float "$ETA")"
-  echo "    seed: $SEED"
-  echo "    n_robots: $ROBOTS"
-  echo "    fill: $(as_float "$FILL")"
-  echo "    t_end: $(as_float "$T_END")"
-  echo "    drop_prob: $(as_float "$LOSS")"
-  echo "    sensor: $SENSOR"
-  echo "    lockstep: $LOCKSTEP"
-  if [ -n "$PARAMS" ]; then
-    python - "$PARAMS" <<'PY'
-import sys
-import yaml
-from swarm_robot.core.params import config_from_dict
-data = yaml.safe_load(open(sys.argv[1])) or {}
-data.pop('preset', None)
-config_from_dict(data)  # validates names and values: a bad file stops the trial here
-for key, value in data.items():
-    print(f'    {key}: {yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()}')
-PY
-  fi
-} > "$PARAM_FILE" || die "invalid --params file '$PARAMS'"
 
 # bridge backend: the arena is a world.txt file (for real robots, the physical arena's); the
 # bridge announces it on /arena, the virtual robots' World uses it
@@ -265,17 +177,17 @@ for i in $(seq 1 "$ROBOTS"); do
 done
 if [ "$BACKEND" = sim ]; then
   EXTRA=1; [ "$RECORD" = true ] && EXTRA=2  # the dashboard node (and the recorder)
-  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$(as_float "$RTF")" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA" -p "wait_for_robots_s:=$(( 30 + 3 * ROBOTS )).0" -p "camera:=$CAMERA" \
-    -p "t_stop:=$(awk "BEGIN{printf \"%.3f\", $T_END + 1}")"  # a second past t_end
+  start sim_node ros2 run swarm_sim sim_node "${RA[@]}" -p "rtf:=$RTF" -p "lockstep:=$LOCKSTEP" -p "sensor:=$SENSOR" -p "extra_subscribers:=$EXTRA" -p "wait_for_robots_s:=$WAIT_FOR_ROBOTS_S" -p "camera:=$CAMERA" \
+    -p "t_stop:=$T_STOP"
 else
   # the bridge publishes /clock (trial time) and /arena, so every other node runs as in a sim trial
   if [ -z "$PORT" ]; then
     PORT="$OUT/gateway.pty"
-    start virtual_swarm ros2 run swarm_sim virtual_swarm "${RA[@]}" -p "pty_link:=$PORT" -p "rtf:=$(as_float "$RTF")" \
-      -p "sensor:=$SENSOR" -p "world_file:=$WORLD_FILE" -p "radio_loss:=$(as_float "$RADIO_LOSS")"
+    start virtual_swarm ros2 run swarm_sim virtual_swarm "${RA[@]}" -p "pty_link:=$PORT" -p "rtf:=$RTF" \
+      -p "sensor:=$SENSOR" -p "world_file:=$WORLD_FILE" -p "radio_loss:=$RADIO_LOSS"
   fi
   start radio_bridge ros2 run swarm_sim radio_bridge "${RA[@]}" -p "port:=$PORT" -p "publish_clock:=true" \
-    -p "time_scale:=$(as_float "$RTF")" -p "world_file:=$WORLD_FILE"
+    -p "time_scale:=$RTF" -p "world_file:=$WORLD_FILE"
 fi
 
 deadline=$(( $(date +%s) + TIMEOUT ))

@@ -20,10 +20,11 @@ Parameters (all read-only):
     stall_timeout_s (double, default 20.0): wall s without /clock progress, once it ran,
         before giving up.
     output (string, default ''): path of result.json to write ('' = do not write).
-    trial_id (string, default ''), strategy (string, default 'soft'), eta (double, default
-        1000.0), seed (int, default 0): copied into the result.
-    parameters_file (string, default ''): the trial's parameter file; its text goes into the
-        result's parameters_yaml.
+    trial_id (string, default ''), seed (int, default 0): copied into the result.
+    parameters_file (string, default ''): the trial's parameter file (run_trial.sh's
+        params.yaml); its text goes into the result's parameters_yaml, and the strategy and eta
+        the result reports are the ones the robots resolve from it (preset, then the file's
+        values); without one they are '' and NaN (null in result.json).
     preset (string, default 'paper'), accuracy_at (string, 'end' | 'decision' | '', default ''
         = the preset's): accuracy as the mean belief in the correct answer at the swarm's
         decision time (each robot's last state up to then), or at each robot's decision.
@@ -42,20 +43,37 @@ import sys
 import time
 
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from swarm_analysis.node_params import MONITOR_SPECS
 from swarm_msgs.msg import Arena, RobotState, TrialResult
 from swarm_robot import qos
 from swarm_robot.core.metrics import trial_metrics
-from swarm_robot.node_utils import run_node, spin
+from swarm_robot.node_utils import declare, run_node, spin
 
 EXIT_OK, EXIT_LOST, EXIT_STALLED = 0, 1, 3
 
 
 def _stamp_s(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _trial_robot_params(path: str) -> tuple[str, float, str]:
+    """Strategy, eta and text of the trial's parameter file, as the robots resolve it.
+
+    The robots read the same file (preset, then every robot parameter it sets), so what the
+    result reports is what they ran with. No file: strategy '' and eta NaN (not known here).
+    """
+    if not path:
+        return '', math.nan, ''
+    from swarm_analysis.core.live import robot_config
+    from swarm_analysis.launch_params import trial_parameters_file
+
+    with open(path, encoding='utf-8') as fh:
+        text = fh.read()
+    cfg = robot_config(trial_parameters_file(path))
+    return cfg.strategy.strategy, float(cfg.strategy.eta), text
 
 
 class TrialMonitor(Node):
@@ -65,44 +83,9 @@ class TrialMonitor(Node):
         if not any(p.name == 'use_sim_time' for p in kwargs['parameter_overrides']):
             kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=True))
         super().__init__('trial_monitor', **kwargs)
-        P = ParameterType
-        ro = dict(read_only=True)
-        self.declare_parameter('robot_ids', [1, 2, 3, 4, 5], ParameterDescriptor(
-            description='robot ids of the trial', type=P.PARAMETER_INTEGER_ARRAY,
-            integer_range=[IntegerRange(from_value=1, to_value=65535, step=1)], **ro))
-        self.declare_parameter('t_end', 1200.0, ParameterDescriptor(
-            description='trial time limit, s (sim time)', type=P.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=1e6)], **ro))
-        self.declare_parameter('lost_timeout_s', 5.0, ParameterDescriptor(
-            description='wall s without a state before a robot is lost',
-            type=P.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)], **ro))
-        self.declare_parameter('startup_timeout_s', 120.0, ParameterDescriptor(
-            description='wall s to wait for /clock to start before giving up',
-            type=P.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)], **ro))
-        self.declare_parameter('stall_timeout_s', 20.0, ParameterDescriptor(
-            description='wall s without clock progress before giving up',
-            type=P.PARAMETER_DOUBLE,
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)], **ro))
-        for name, default, desc in (
-                ('output', '', 'path of result.json to write'),
-                ('trial_id', '', 'trial id copied into the result'),
-                ('strategy', 'soft', 'strategy copied into the result'),
-                ('parameters_file', '', 'parameter file whose text goes into the result')):
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=desc, type=P.PARAMETER_STRING, **ro))
-        self.declare_parameter('preset', 'paper', ParameterDescriptor(
-            description="the robots' preset (its accuracy_at unless given)",
-            type=P.PARAMETER_STRING, **ro))
-        self.declare_parameter('accuracy_at', '', ParameterDescriptor(
-            description="accuracy at the swarm's decision time ('end') or at each robot's "
-                        "('decision'); '' = the preset's", type=P.PARAMETER_STRING, **ro))
-        self.declare_parameter('eta', 1000.0, ParameterDescriptor(
-            description='eta copied into the result', type=P.PARAMETER_DOUBLE, **ro))
-        self.declare_parameter('seed', 0, ParameterDescriptor(
-            description='seed copied into the result', type=P.PARAMETER_INTEGER, **ro))
+        v = declare(self, MONITOR_SPECS)
         g = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.strategy, self.eta, self._params_text = _trial_robot_params(v['parameters_file'])
         self.robot_ids = [int(i) for i in g('robot_ids')]
         if len(set(self.robot_ids)) != len(self.robot_ids) or not self.robot_ids:
             raise ValueError(f'robot_ids={self.robot_ids} is not allowed: give distinct ids')
@@ -261,8 +244,8 @@ class TrialMonitor(Node):
         res = TrialResult()
         res.header.stamp = self.get_clock().now().to_msg()
         res.trial_id = g('trial_id')
-        res.strategy = g('strategy')
-        res.eta = float(g('eta'))
+        res.strategy = self.strategy
+        res.eta = self.eta
         res.fill = float(fill)
         res.seed = int(g('seed'))
         res.t_end = self.t_end
@@ -288,15 +271,7 @@ class TrialMonitor(Node):
             self.write_json(self.output, now)
 
     def _parameters_text(self) -> str:
-        path = self.get_parameter('parameters_file').value
-        if not path:
-            return ''
-        try:
-            with open(path, encoding='utf-8') as fh:
-                return fh.read()
-        except OSError as exc:
-            self.get_logger().warning(f'cannot read parameters_file {path}: {exc}')
-            return ''
+        return self._params_text
 
     def _state_field(self, rid, field, default):
         st = self.states.get(rid)
@@ -327,7 +302,7 @@ class TrialMonitor(Node):
                 'accel_chunks_lost': st.accel_chunks_lost if st else 0,
             })
         return {
-            'trial_id': res.trial_id, 'strategy': res.strategy, 'eta': res.eta,
+            'trial_id': res.trial_id, 'strategy': res.strategy or None, 'eta': num(res.eta),
             'fill': num(res.fill), 'seed': res.seed, 't_end': res.t_end,
             'end_reason': res.end_reason, 'end_time': now,
             'decision_time': num(res.decision_time), 'accuracy': num(res.accuracy),

@@ -3,43 +3,78 @@
 from __future__ import annotations
 
 import ctypes
+import math
 import os
+import re
 import signal
+from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
 
-from swarm_robot.core.params import ParamSpec
+from swarm_robot.core.params import check, ParamSpec
 
 
 def descriptor(spec: ParamSpec, read_only: bool = True) -> ParameterDescriptor:
     """A ParameterDescriptor with the type, range and description of a core ParamSpec."""
     d = ParameterDescriptor(description=spec.description, read_only=read_only)
-    if spec.kind == 'float':
-        d.type = ParameterType.PARAMETER_DOUBLE
-        lo = -1e300 if spec.lo is None else float(spec.lo)
-        hi = 1e300 if spec.hi is None else float(spec.hi)
-        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
-    elif spec.kind == 'int':
-        d.type = ParameterType.PARAMETER_INTEGER
-        d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
-    elif spec.kind == 'bool':
+    kind = spec.kind.rstrip('s') if spec.kind in ('floats', 'ints') else spec.kind
+    bounded = spec.lo is not None and spec.hi is not None and math.isfinite(spec.lo) \
+        and math.isfinite(spec.hi)
+    if kind == 'float':
+        d.type = (ParameterType.PARAMETER_DOUBLE if spec.kind == 'float'
+                  else ParameterType.PARAMETER_DOUBLE_ARRAY)
+        if bounded:
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.lo),
+                                                         to_value=float(spec.hi))]
+    elif kind == 'int':
+        d.type = (ParameterType.PARAMETER_INTEGER if spec.kind == 'int'
+                  else ParameterType.PARAMETER_INTEGER_ARRAY)
+        if bounded:
+            d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi),
+                                            step=1)]
+    elif kind == 'bool':
         d.type = ParameterType.PARAMETER_BOOL
     else:
         d.type = ParameterType.PARAMETER_STRING
-        d.additional_constraints = 'one of: ' + ', '.join(spec.choices)
+        if spec.choices:
+            d.additional_constraints = 'one of: ' + ', '.join(spec.choices)
     return d
 
 
-def plain(name: str, ptype: int, description: str, lo=None, hi=None,
-          read_only: bool = True) -> ParameterDescriptor:
-    """A ParameterDescriptor for a node's own parameter."""
-    d = ParameterDescriptor(description=description, type=ptype, read_only=read_only)
-    if lo is not None and ptype == ParameterType.PARAMETER_DOUBLE:
-        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi))]
-    elif lo is not None and ptype == ParameterType.PARAMETER_INTEGER:
-        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-    return d
+def declare(node, specs: dict[str, ParamSpec], defaults: dict[str, Any] | None = None,
+            read_only: bool = True) -> dict[str, Any]:
+    """Declare each spec as a parameter of ``node`` and return the values, each checked.
+
+    The default is ``defaults[name]`` if given, else the spec's own; an optional string
+    setting that is '' reads as None. A bad value raises the spec's ValueError (which
+    ``run_node`` reports as one line).
+    """
+    out = {}
+    for name, spec in specs.items():
+        default = (defaults or {}).get(name, spec.default)
+        if default is None and spec.kind == 'str':
+            default = ''
+        if isinstance(default, tuple):
+            default = list(default)
+        given = node._parameter_overrides.get(name)  # from the command line or a file
+        if given is not None:
+            if spec.kind == 'float' and given.type_ == Parameter.Type.INTEGER:
+                # a whole number for a double (eta: 1500 in a YAML file) is that double
+                node._parameter_overrides[name] = Parameter(name, value=float(given.value))
+            else:
+                try:
+                    check(name, given.value, spec)  # our message, not rcl's, for a bad one
+                except ValueError:
+                    if not (spec.optional and given.value == ''):
+                        raise
+        node.declare_parameter(name, default, descriptor(spec, read_only))
+        value = node.get_parameter(name).value
+        if spec.optional and value == '':
+            value = None
+        out[name] = check(name, value, spec)
+    return out
 
 
 def die_with_parent() -> None:
@@ -110,32 +145,90 @@ def spin(node, until=None, poll_s: float = 0.1) -> None:
         ex.shutdown()
 
 
+def one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line (rcl's errors span several, with C source places)."""
+    text = ' '.join(str(exc).split())
+    return re.sub(r',? at \S+\.c:\d+', '', text).strip() or type(exc).__name__
+
+
+def check_params_files(argv) -> None:
+    """Every ``--params-file`` after ``--ros-args`` exists and is a YAML mapping (else a
+    ValueError naming it), so that rcl does not fail on it with its own multi-line log."""
+    import yaml
+
+    argv = list(argv)
+    for k, arg in enumerate(argv[:-1]):
+        if arg != '--params-file':
+            continue
+        path = argv[k + 1]
+        try:
+            with open(path, encoding='utf-8') as fh:
+                data = yaml.safe_load(fh)
+        except OSError as exc:
+            raise ValueError(f'--params-file {path!r}: cannot read it: '
+                             f'{exc.strerror or exc}') from None
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, 'problem_mark', None)
+            at = f' at line {mark.line + 1}' if mark else ''
+            raise ValueError(f'--params-file {path!r} is not valid YAML{at}: '
+                             f'{getattr(exc, "problem", None) or exc}') from None
+        if not isinstance(data, dict):
+            raise ValueError(f"--params-file {path!r}: expected a mapping like '/**: "
+                             "ros__parameters: ...'")
+
+
+def config_errors() -> tuple:
+    """What a bad parameter, a bad file or bad ROS arguments raise while a node starts up."""
+    from rclpy.exceptions import ParameterException, ParameterUninitializedException
+    import yaml
+
+    return (ValueError, OSError, yaml.YAMLError, ParameterException,
+            ParameterUninitializedException)
+
+
 def run_node(name: str, factory, args=None, loop=None, on_exit=None) -> int:
     """The Jazzy main() of every node of the project (STYLE.md 9), written once.
 
     ``factory()`` builds the node after ``rclpy.init``; ``loop(node)`` runs it (default:
     ``spin``) and may return an exit code; ``on_exit(node)`` runs before the node is destroyed
-    (a last log line). Ctrl-C and SIGTERM end it cleanly; a bad parameter ends it with one line
-    on stderr naming it, and exit code 2.
+    (a last log line). Ctrl-C and SIGTERM end it cleanly (exit 0). Bad ROS arguments (a
+    missing or unreadable ``--params-file``), a bad parameter or a bad file named by one end
+    it with one line on stderr, ``<name>: <what was wrong and what is allowed>``, and exit code
+    2. Any other error, and any error once the node runs (a bug in a callback), prints its
+    traceback and exits 1.
     """
     import sys
+    import traceback
 
     import rclpy
-    from rclpy.exceptions import ParameterException
+    from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException
 
     die_with_parent()
-    rclpy.init(args=args)
     node = None
     code = 0
     try:
-        node = factory()
+        try:
+            check_params_files(sys.argv if args is None else args)
+        except ValueError as exc:
+            print(f'{name}: {exc}', file=sys.stderr)
+            return 2
+        try:
+            rclpy.init(args=args)
+        except RCLError as exc:
+            print(f'{name}: bad ROS arguments: {one_line(exc)}', file=sys.stderr)
+            return 2
+        try:
+            node = factory()
+        except config_errors() as exc:
+            print(f'{name}: {one_line(exc)}', file=sys.stderr)
+            return 2
         code = (loop or spin)(node) or 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, ParameterException) as exc:
-        print(f'{name}: {exc}', file=sys.stderr)
-        code = 2
+    except Exception:
+        traceback.print_exc()
+        code = 1
     finally:
         if node is not None:
             if on_exit is not None:

@@ -61,7 +61,6 @@ import math
 import sys
 
 from geometry_msgs.msg import Twist
-from rcl_interfaces.msg import ParameterType
 from rclpy.clock import ClockChange, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -78,9 +77,10 @@ from swarm_msgs.msg import (
     StepSync,
 )
 from swarm_robot import qos
-from swarm_robot.core.params import config_from_dict, config_to_dict, param_specs, preset, PRESETS
-from swarm_robot.core.robot import LinkParams, Robot, SAMPLE_SOURCES, warm_up
-from swarm_robot.node_utils import descriptor, plain, run_node, to_time
+from swarm_robot.core.params import config_from_dict, config_to_dict, param_specs, preset
+from swarm_robot.core.robot import LinkParams, Robot, warm_up
+from swarm_robot.node_params import ROBOT_NODE_SPECS
+from swarm_robot.node_utils import declare, run_node, to_time
 
 TOF_TOPICS = ('tof/center', 'tof/left', 'tof/right')
 MAX_DT_S = 1.0  # longest control step taken at once, s (longer gaps: the sim stalled)
@@ -93,26 +93,8 @@ class RobotNode(Node):
         if not any(p.name == 'use_sim_time' for p in kwargs['parameter_overrides']):
             kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=True))
         super().__init__('robot_node', **kwargs)
-        P = ParameterType
-        self.declare_parameter('robot_id', 0, plain(
-            'robot_id', P.PARAMETER_INTEGER, "this robot's id (required)", 0, 65535))
-        self.declare_parameter('preset', 'paper', plain(
-            'preset', P.PARAMETER_STRING, 'parameter preset: ' + ', '.join(PRESETS)))
-        self.declare_parameter('seed', 0, plain(
-            'seed', P.PARAMETER_INTEGER, 'trial seed', 0, 2**62))
-        self.declare_parameter('n_robots', 5, plain(
-            'n_robots', P.PARAMETER_INTEGER, 'robots in the trial', 1, 1000))
-        self.declare_parameter('drop_prob', 0.0, plain(
-            'drop_prob', P.PARAMETER_DOUBLE, 'broadcast copies lost, probability', 0, 1))
-        self.declare_parameter('lockstep', False, plain(
-            'lockstep', P.PARAMETER_BOOL, "step on the sim's StepSync"))
-        self.declare_parameter('sample_source', 'request', plain(
-            'sample_source', P.PARAMETER_STRING, 'sample windows: ' + ', '.join(SAMPLE_SOURCES)))
-        self.declare_parameter('control_period_s', 0.05, plain(
-            'control_period_s', P.PARAMETER_DOUBLE, 'control period, s', 0.001, 10.0))
-        self.declare_parameter('state_period_s', 1.0, plain(
-            'state_period_s', P.PARAMETER_DOUBLE, 'RobotState heartbeat period, s', 0.01, 3600))
-        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        own = declare(self, ROBOT_NODE_SPECS)
+        g = own.__getitem__
         self.robot_id = int(g('robot_id'))
         self.lockstep = bool(g('lockstep'))
         n = int(g('n_robots'))
@@ -120,12 +102,8 @@ class RobotNode(Node):
             raise ValueError(f'robot_id={self.robot_id} is out of range: give -p robot_id:=<1..'
                              f'n_robots={n}>')
         base = preset(g('preset'))
-        defaults = config_to_dict(base)
-        values = {}
-        for name, spec in param_specs().items():
-            self.declare_parameter(name, defaults[name], descriptor(spec))
-            values[name] = self.get_parameter(name).value
-        self.cfg = config_from_dict(values, base)  # validates every value, names the bad one
+        values = declare(self, param_specs(), config_to_dict(base))
+        self.cfg = config_from_dict(values, base)  # checks that involve several values
 
         # load every compiled kernel now (from numba's cache), not at the first sample or the
         # first message, where it would hold up a lock-step sim

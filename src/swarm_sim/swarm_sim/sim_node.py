@@ -46,7 +46,7 @@ Subscriptions:
     /robot_<i>/sample_request (swarm_msgs/SampleRequest, reliable).
     /lockstep/ack (swarm_msgs/StepAck, reliable): lock-step only; carries the command.
 Parameters (read-only):
-    n_robots (int, 1..100, default 5); seed (int, default 0): trial 0 of this seed, as the batch
+    n_robots (int, 1..250, default 5); seed (int, default 0): trial 0 of this seed, as the batch
         engine's; fill (double, [0, 1], default 0.48); world_file (string, default ''): a
         world.txt pattern instead of a random one; sensor (string, 'ideal' | 'gamma' |
         'accelerometer', default 'ideal'): the sensor model of the windows
@@ -92,7 +92,6 @@ import time
 
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist
 import numpy as np
-from rcl_interfaces.msg import ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -102,10 +101,10 @@ from sensor_msgs.msg import CameraInfo, Image, Range
 from swarm_msgs.msg import Arena, SampleRequest, SampleWindow, StepAck, StepSync
 from swarm_robot import qos
 from swarm_robot.core import rng
-from swarm_robot.node_utils import plain, run_node, to_time
+from swarm_robot.node_utils import declare, run_node, to_time
 from swarm_sim.core.live import LiveSim
-from swarm_sim.core.sensors import SENSOR_MODELS
 from swarm_sim.core.world import WorldConfig
+from swarm_sim.node_params import camera_specs, SIM_NODE_SPECS
 
 TOF_NAMES = ('center', 'left', 'right')
 TOF_FOV_RAD = math.radians(27.0)
@@ -122,40 +121,13 @@ class SimNode(Node):
                                          if p.name != 'use_sim_time']
         kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=False))
         super().__init__('sim_node', **kwargs)
-        P = ParameterType
-        decl = [
-            ('n_robots', 5, P.PARAMETER_INTEGER, 'number of robots', 1, 100),
-            ('seed', 0, P.PARAMETER_INTEGER, 'trial seed', 0, 2**62),
-            ('fill', 0.48, P.PARAMETER_DOUBLE, 'fraction of vibrating tiles', 0.0, 1.0),
-            ('world_file', '', P.PARAMETER_STRING, 'world.txt pattern file', None, None),
-            ('sensor', 'ideal', P.PARAMETER_STRING, 'sensor model of the sample windows: '
-             + ', '.join(SENSOR_MODELS), None, None),
-            ('dt', 0.05, P.PARAMETER_DOUBLE, 'physics step, s', 0.001, 0.2),
-            ('rtf', 20.0, P.PARAMETER_DOUBLE, 'target real-time factor', 0.01, 10000.0),
-            ('lockstep', False, P.PARAMETER_BOOL, 'wait for every robot each step', None, None),
-            ('tof_period_s', 0.05, P.PARAMETER_DOUBLE, 'ToF period, s', 0.001, 10.0),
-            ('pose_period_s', 0.1, P.PARAMETER_DOUBLE, 'ground-truth pose period, s',
-             0.001, 10.0),
-            ('wait_for_robots_s', 20.0, P.PARAMETER_DOUBLE,
-             'wall s to wait for the robots before starting', 0.0, 3600.0),
-            ('extra_subscribers', 0, P.PARAMETER_INTEGER,
-             'subscribers besides robots and monitor to wait for (1: a recorder)', 0, 100),
-            ('lockstep_timeout_s', 2.0, P.PARAMETER_DOUBLE,
-             'lock-step: wall s after which the late robots are named', 0.01, 3600.0),
-            ('lockstep_skip_late', False, P.PARAMETER_BOOL,
-             'lock-step: after the timeout, step on without the late robots', None, None),
-            ('t_stop', 0.0, P.PARAMETER_DOUBLE, 'stop at this sim time (0 = never), s',
-             0.0, 1e9),
-        ]
-        for name, default, ptype, desc, lo, hi in decl:
-            self.declare_parameter(name, default, plain(name, ptype, desc, lo, hi))
-        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        v = declare(self, SIM_NODE_SPECS)
+        g = v.__getitem__
+        if g('world_file') is not None and not os.path.isfile(g('world_file')):
+            raise ValueError(f"world_file={g('world_file')!r} is not allowed: no such file")
         self.n = int(g('n_robots'))
-        if g('sensor') not in SENSOR_MODELS:
-            raise ValueError(f"sensor={g('sensor')!r} is not allowed: must be one of "
-                             + ', '.join(SENSOR_MODELS))
         cfg = WorldConfig(n_robots=self.n, fill=float(g('fill')), sensor=g('sensor'),
-                          pattern_file=g('world_file') or None, dt=float(g('dt')))
+                          pattern_file=g('world_file'), dt=float(g('dt')))
         self.sim = LiveSim(cfg, accel_model=None, tof_period_s=g('tof_period_s'),
                            pose_period_s=g('pose_period_s'))
         self.seed = int(g('seed'))
@@ -168,8 +140,6 @@ class SimNode(Node):
         self.lockstep_timeout_s = float(g('lockstep_timeout_s'))
         self.lockstep_skip_late = bool(g('lockstep_skip_late'))
         self.t_stop = float(g('t_stop'))
-        self.declare_parameter('camera', False, plain(
-            'camera', P.PARAMETER_BOOL, 'render and publish the overhead camera'))
         self.camera = None
         self.camera_render_s = 0.0
         if g('camera'):
@@ -229,26 +199,7 @@ class SimNode(Node):
         from swarm_tracker.core.render import RenderSettings
         from swarm_tracker.core.sim_camera import SimCamera
 
-        P = ParameterType
-        d = RenderSettings()
-        decl = [
-            ('camera_period_s', 0.5, P.PARAMETER_DOUBLE, 'camera frame period, sim s',
-             1e-6, 3600.0),
-            ('camera_config_file', '', P.PARAMETER_STRING,
-             "tracker/arena YAML of the markers ('' = swarm_tracker's)", None, None),
-            ('camera_width_px', d.width, P.PARAMETER_INTEGER, 'frame width, px', 16, 20000),
-            ('camera_height_px', d.height, P.PARAMETER_INTEGER, 'frame height, px', 16, 20000),
-            ('camera_focal_px', d.focal_px, P.PARAMETER_DOUBLE, 'focal length, px', 1.0, 1e6),
-            ('camera_blur_sigma_px', d.blur_sigma_px, P.PARAMETER_DOUBLE,
-             'Gaussian blur sigma, px', 0.0, 50.0),
-            ('camera_noise_sigma', d.noise_sigma, P.PARAMETER_DOUBLE,
-             'sensor noise sigma, grey levels', 0.0, 100.0),
-            ('camera_frame_id', 'camera', P.PARAMETER_STRING, 'frame_id of the images',
-             None, None),
-        ]
-        for name, default, ptype, desc, lo, hi in decl:
-            self.declare_parameter(name, default, plain(name, ptype, desc, lo, hi))
-        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        g = declare(self, camera_specs()).__getitem__
         settings = RenderSettings(
             width=int(g('camera_width_px')), height=int(g('camera_height_px')),
             focal_px=float(g('camera_focal_px')), blur_sigma_px=float(g('camera_blur_sigma_px')),

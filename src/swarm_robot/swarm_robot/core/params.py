@@ -15,9 +15,10 @@ Presets (``preset(name)``):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, MISSING, replace
 import math
 import numbers
+import os
 from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 
@@ -25,15 +26,25 @@ import yaml
 
 
 class ParamSpec(NamedTuple):
-    """What a parameter may hold (used for validation and for ROS parameter descriptors)."""
+    """What a parameter may hold: the one declaration of a quantity, from which validation, ROS
+    parameter descriptors (``swarm_robot.node_utils.descriptor``), CLI options and the docs'
+    parameter tables (``python -m swarm_robot.core.params --markdown``) are made.
 
-    kind: str               # 'float' | 'int' | 'bool' | 'choice'
+    ``kind`` is 'float', 'int', 'bool', 'choice' (one of ``choices``), 'str' (any text),
+    'floats' or 'ints' (a list, each element in [lo, hi]). ``default`` is the value of a
+    setting that has no dataclass field to carry it (a node's own settings); ``optional``
+    allows None ("not set").
+    """
+
+    kind: str
     lo: float | None = None
     hi: float | None = None
     choices: tuple = ()
     description: str = ''
     lo_open: bool = False
     hi_open: bool = False
+    default: Any = None
+    optional: bool = False
 
 
 def _fmt(x: Any) -> str:
@@ -56,8 +67,13 @@ def _range_text(spec: ParamSpec) -> str:
     return f'{left}{_fmt(spec.lo)}, {_fmt(spec.hi)}{right}'
 
 
-def _check(name: str, value: Any, spec: ParamSpec) -> Any:
-    """Validate ``value`` against ``spec``; return it converted to the builtin type."""
+def check(name: str, value: Any, spec: ParamSpec) -> Any:
+    """Validate ``value`` against ``spec``; return it converted to the builtin type.
+
+    A bad value raises ValueError naming the parameter, the value and what is allowed.
+    """
+    if value is None and spec.optional:
+        return None
     if spec.kind == 'bool':
         if isinstance(value, (bool,)) or type(value).__name__ == 'bool_':
             return bool(value)
@@ -67,6 +83,16 @@ def _check(name: str, value: Any, spec: ParamSpec) -> Any:
             return value
         allowed = ', '.join(repr(c) for c in spec.choices)
         raise ValueError(f'{name}={value!r} is not allowed: must be one of {allowed}')
+    if spec.kind == 'str':
+        if isinstance(value, (str, os.PathLike)):
+            return os.fspath(value)
+        raise ValueError(f'{name}={value!r} is not allowed: must be a string')
+    if spec.kind in ('floats', 'ints'):
+        if isinstance(value, (str, bytes)) or not hasattr(value, '__iter__'):
+            raise ValueError(f'{name}={value!r} is not allowed: must be a list of '
+                             f'{spec.kind[:-1]}s in {_range_text(spec)}')
+        one = spec._replace(kind=spec.kind[:-1])
+        return tuple(check(f'{name}[{i}]', v, one) for i, v in enumerate(value))
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ValueError(f'{name}={value!r} is not allowed: must be a number in '
                          f'{_range_text(spec)}')
@@ -85,13 +111,78 @@ def _check(name: str, value: Any, spec: ParamSpec) -> Any:
     return value
 
 
+_check = check
+
+
+def allowed_text(spec: ParamSpec) -> str:
+    """What ``spec`` allows, in words: '[1, 1e6]', "'clamp' | 'abs'", 'true | false', ..."""
+    text = {'bool': 'true \\| false', 'str': 'text',
+            'choice': ' \\| '.join(f'`{c}`' for c in spec.choices)}.get(spec.kind)
+    if text is None:
+        text = _range_text(spec)
+        if spec.kind in ('floats', 'ints'):
+            text = f'list, each in {text}'
+    return text + (' or none' if spec.optional else '')
+
+
+def spec_table(specs: dict[str, ParamSpec], defaults: dict[str, Any] | None = None,
+               columns: dict[str, dict[str, Any]] | None = None) -> str:
+    """A markdown table of ``specs``: parameter, type, default, allowed, description.
+
+    ``defaults`` (by name) wins over each spec's own ``default``; ``columns`` replaces the one
+    default column by several (column title -> values by name, e.g. one per preset).
+    """
+    kinds = {'float': 'double', 'int': 'int', 'bool': 'bool', 'choice': 'string',
+             'str': 'string', 'floats': 'double[]', 'ints': 'int[]'}
+    if columns is None:
+        columns = {'default': {name: (defaults or {}).get(name, spec.default)
+                               for name, spec in specs.items()}}
+    head = ['parameter', 'type'] + list(columns) + ['allowed', 'description']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for name, spec in specs.items():
+        cells = [f'`{name}`', kinds[spec.kind]]
+        cells += [_cell(col.get(name)) for col in columns.values()]
+        cells += [allowed_text(spec), spec.description.replace('|', '\\|')]
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, str):
+        return f"`'{value}'`" if value else "`''`"
+    if isinstance(value, (tuple, list)):
+        return '[' + ', '.join(_fmt(v) for v in value) + ']'
+    return _fmt(value)
+
+
+def dataclass_specs(cls) -> dict[str, ParamSpec]:
+    """The ``SPECS`` of a ``_Validated`` dataclass, each with its field's default."""
+    out = {}
+    for f in fields(cls):
+        if f.name in cls.SPECS:
+            default = f.default if f.default_factory is MISSING else f.default_factory()
+            out[f.name] = cls.SPECS[f.name]._replace(default=default)
+    return out
+
+
 class _Validated:
-    """Mixin: validate and normalise every field listed in ``SPECS`` after construction."""
+    """Mixin: validate and normalise every field listed in ``SPECS`` after construction.
+
+    Every field has a spec, but those named in ``PARTS`` (nested dataclasses that validate
+    themselves).
+    """
 
     SPECS: ClassVar[dict[str, ParamSpec]] = {}
+    PARTS: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:
         for f in fields(self):
+            if f.name in self.PARTS:
+                continue
             spec = self.SPECS[f.name]
             object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name), spec))
         self._check_together()
@@ -100,7 +191,24 @@ class _Validated:
         """Checks that involve several fields (override)."""
 
 
+Validated = _Validated
+"""The mixin under its public name, for the configurations of the other packages."""
+
 _F, _I, _B, _C = 'float', 'int', 'bool', 'choice'
+
+# quantities that several configurations and nodes share: declared here, once
+SEED = ParamSpec(_I, 0, 2**62, description='trial seed: trial 0 of this seed, with the batch '
+                 "engine's seed layout (swarm_robot.core.rng); 2^62 keeps it a ROS int64")
+ROBOT_ID = ParamSpec(_I, 1, 65535, description='robot id (1-based; RobotState.robot_id is a '
+                     'uint16)')
+N_ROBOTS = ParamSpec(_I, 1, 250, description='robots in the swarm: at most 250, so that every '
+                     "robot of a simulated swarm has an id on the nRF24 radio protocol's one "
+                     'byte (MAX_ROBOT_ID, docs/radio-protocol.md)')
+DT = ParamSpec(_F, 0.001, 0.2, description='physics and control step, s: at most 0.2 s (a robot '
+               'at 0.05 m/s moves 1 cm, under a third of its radius, so no contact is missed), '
+               'at least 1 ms (a 1200 s trial is then 1.2 M steps)')
+DROP_PROB = ParamSpec(_F, 0.0, 1.0, description='probability that a broadcast opinion is '
+                      'lost on its way to a receiver')
 
 
 @dataclass(frozen=True)
@@ -412,3 +520,25 @@ def save_config(cfg: RobotConfig, path: str | Path) -> None:
         fh.write('# swarm_robot RobotConfig, flat; read with '
                  'swarm_robot.core.params.load_config\n')
         fh.write(text)
+
+
+def robot_table() -> str:
+    """The markdown table of every robot parameter with both presets' values (docs)."""
+    columns = {f'`{name}`': config_to_dict(preset(name)) for name in PRESETS}
+    return spec_table(param_specs(), columns=columns)
+
+
+def main(argv=None) -> int:
+    """``python -m swarm_robot.core.params --markdown``: print the robot parameter table."""
+    import argparse
+    p = argparse.ArgumentParser(prog='python -m swarm_robot.core.params',
+                                description='Print the robot parameters as a markdown table '
+                                            '(every spec, both presets).')
+    p.add_argument('--markdown', action='store_true', required=True)
+    p.parse_args(argv)
+    print(robot_table(), end='')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

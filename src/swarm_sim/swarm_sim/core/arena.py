@@ -23,13 +23,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from scipy import ndimage
 
+from swarm_robot.core.params import ParamSpec, Validated
+
 
 @dataclass(frozen=True)
-class ArenaParams:
+class ArenaParams(Validated):
     """Square arena of ``tiles_per_side`` x ``tiles_per_side`` square tiles.
 
     Give any two of ``size_m``, ``tiles_per_side`` and ``tile_m``: ``tile_m`` defaults to
@@ -40,13 +43,14 @@ class ArenaParams:
     tiles_per_side: int = 5
     tile_m: float | None = None
 
-    def __post_init__(self):
-        if not (0.05 <= self.size_m <= 100.0):
-            raise ValueError(f'size_m={self.size_m} is out of range: must be in [0.05, 100]')
-        if int(self.tiles_per_side) != self.tiles_per_side or not (
-                1 <= self.tiles_per_side <= 1000):
-            raise ValueError(f'tiles_per_side={self.tiles_per_side} is out of range: must be '
-                             'an integer in [1, 1000]')
+    SPECS: ClassVar[dict[str, ParamSpec]] = {
+        'size_m': ParamSpec('float', 0.05, 100.0, description='side of the square arena, m'),
+        'tiles_per_side': ParamSpec('int', 1, 1000, description='tiles along a side'),
+        'tile_m': ParamSpec('float', 0.0, 100.0, lo_open=True, optional=True,
+                            description='side of a tile, m (default size_m / tiles_per_side)'),
+    }
+
+    def _check_together(self):
         derived = self.size_m / self.tiles_per_side
         if self.tile_m is None:
             object.__setattr__(self, 'tile_m', derived)

@@ -33,16 +33,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import ClassVar
 
 import numpy as np
 
 from swarm_robot.core.jit import arg
+from swarm_robot.core.params import ParamSpec, Validated
 from swarm_sim.core import kernels
 from swarm_sim.core.arena import ArenaParams
 
 
 @dataclass(frozen=True)
-class BodyParams:
+class BodyParams(Validated):
     """Robot body, drive and motor-offset distribution."""
 
     radius_m: float = 0.0165
@@ -52,18 +54,24 @@ class BodyParams:
     r_a_max: float = 0.125
     start_clearance_m: float = 0.005
 
-    def __post_init__(self):
-        _check('radius_m', self.radius_m, 0.001, 0.5)
-        _check('wheel_base_m', self.wheel_base_m, 0.001, 1.0)
-        _check('r_v_min', self.r_v_min, 0.0, 10.0)
-        _check('r_v_max', self.r_v_max, self.r_v_min, 10.0)
-        _check('r_a_max', self.r_a_max, 0.0, 0.99)
-        _check('start_clearance_m', self.start_clearance_m, 0.0, 1.0)
+    SPECS: ClassVar[dict[str, ParamSpec]] = {
+        'radius_m': ParamSpec('float', 0.001, 0.5, description='body radius, m'),
+        'wheel_base_m': ParamSpec('float', 0.001, 1.0, description='distance between the '
+                                  'wheels, m'),
+        'r_v_min': ParamSpec('float', 0.0, 10.0, description='motor offset: lower bound of '
+                             'the uniform speed factor r_v'),
+        'r_v_max': ParamSpec('float', 0.0, 10.0, description='motor offset: upper bound of '
+                             'the uniform speed factor r_v (>= r_v_min)'),
+        'r_a_max': ParamSpec('float', 0.0, 0.99, description='motor offset: largest wheel '
+                             'asymmetry r_a, drawn uniform in [-r_a_max, r_a_max]'),
+        'start_clearance_m': ParamSpec('float', 0.0, 1.0, description='free space around '
+                                       'each start pose, m'),
+    }
 
-
-def _check(name, value, low, high):
-    if not (low <= value <= high):
-        raise ValueError(f'{name}={value} is out of range: must be in [{low}, {high}]')
+    def _check_together(self):
+        if self.r_v_max < self.r_v_min:
+            raise ValueError(f'r_v_max={self.r_v_max} is out of range: must be in '
+                             f'[r_v_min={self.r_v_min}, 10]')
 
 
 def wrap_angle(a):

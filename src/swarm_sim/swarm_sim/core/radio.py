@@ -26,16 +26,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import ClassVar
 
 import numpy as np
 
 from swarm_robot.core import kernels as robot_kernels
 from swarm_robot.core.jit import arg
+from swarm_robot.core.params import DROP_PROB, ParamSpec, Validated
 from swarm_sim.core import kernels
 
 
 @dataclass(frozen=True)
-class RadioParams:
+class RadioParams(Validated):
     """Drop, range, burst and duplicate model of the swarm broadcast."""
 
     drop_prob: float = 0.0
@@ -45,19 +47,19 @@ class RadioParams:
     ge_loss_bad: float = 1.0
     dup_prob: float = 0.0
 
-    def __post_init__(self):
-        for name in ('drop_prob', 'ge_loss_bad', 'dup_prob'):
-            value = getattr(self, name)
-            if not (0.0 <= value <= 1.0):
-                raise ValueError(f'{name}={value} is out of range: must be in [0, 1]')
-        if not (0.0 < self.range_m <= math.inf):
-            raise ValueError(f'range_m={self.range_m} is out of range: must be in (0, inf]')
-        if not (1e-3 <= self.ge_mean_good_s <= 1e9):
-            raise ValueError(f'ge_mean_good_s={self.ge_mean_good_s} is out of range: must be '
-                             'in [0.001, 1e9]')
-        if not (0.0 <= self.ge_mean_bad_s <= 1e9):
-            raise ValueError(f'ge_mean_bad_s={self.ge_mean_bad_s} is out of range: must be in '
-                             '[0, 1e9] (0 = no bursts)')
+    SPECS: ClassVar[dict[str, ParamSpec]] = {
+        'drop_prob': DROP_PROB,
+        'range_m': ParamSpec('float', 0.0, math.inf, lo_open=True, description='a receiver '
+                             'farther than this always loses the message, m (inf = no limit)'),
+        'ge_mean_good_s': ParamSpec('float', 1e-3, 1e9, description='Gilbert-Elliott bursts: '
+                                    'mean time of a link in the good state, s'),
+        'ge_mean_bad_s': ParamSpec('float', 0.0, 1e9, description='Gilbert-Elliott bursts: '
+                                   'mean time of a link in the bad state, s (0 = no bursts)'),
+        'ge_loss_bad': ParamSpec('float', 0.0, 1.0, description='loss probability in the bad '
+                                 'state'),
+        'dup_prob': ParamSpec('float', 0.0, 1.0, description='probability that a delivered '
+                              'message arrives twice'),
+    }
 
     @property
     def bursty(self) -> bool:

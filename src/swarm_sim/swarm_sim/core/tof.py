@@ -31,16 +31,18 @@ The geometry is compiled (``kernels.sensor_pose``, ``walls_full`` / ``walls_near
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from swarm_robot.core.jit import arg
+from swarm_robot.core.params import ParamSpec, Validated
 from swarm_sim.core import kernels
 from swarm_sim.core.arena import ArenaParams
 
 
 @dataclass(frozen=True)
-class ToFParams:
+class ToFParams(Validated):
     """Three ToF sensors."""
 
     angles_deg: tuple = (0.0, 25.0, -25.0)
@@ -50,23 +52,24 @@ class ToFParams:
     noise_sd_mm: float = 0.0
     see_robots: bool = True
 
-    def __post_init__(self):
+    SPECS: ClassVar[dict[str, ParamSpec]] = {
+        'angles_deg': ParamSpec('floats', -180.0, 180.0, description='sensor directions '
+                                'relative to the heading, deg (at least one)'),
+        'fov_deg': ParamSpec('float', 0.0, 180.0, hi_open=True, description='full field of '
+                             'view of each sensor, deg'),
+        'max_range_m': ParamSpec('float', 0.0, 100.0, lo_open=True, description='range limit, '
+                                 'm (beyond it: nothing seen)'),
+        'offset_m': ParamSpec('float', 0.0, 1.0, description='sensor distance from the '
+                              'robot centre, m'),
+        'noise_sd_mm': ParamSpec('float', 0.0, 1000.0, description='Gaussian range noise, '
+                                 'standard deviation, mm (0 = exact)'),
+        'see_robots': ParamSpec('bool', description='the sensors see other robots, not only '
+                                'the walls'),
+    }
+
+    def _check_together(self):
         if len(self.angles_deg) < 1:
             raise ValueError(f'angles_deg={self.angles_deg} is out of range: need >= 1 sensor')
-        for a in self.angles_deg:
-            if not (-180.0 <= a <= 180.0):
-                raise ValueError(f'angles_deg={self.angles_deg} is out of range: each must '
-                                 'be in [-180, 180]')
-        if not (0.0 <= self.fov_deg < 180.0):
-            raise ValueError(f'fov_deg={self.fov_deg} is out of range: must be in [0, 180)')
-        if not (0.0 < self.max_range_m <= 100.0):
-            raise ValueError(f'max_range_m={self.max_range_m} is out of range: must be in '
-                             '(0, 100]')
-        if not (0.0 <= self.offset_m <= 1.0):
-            raise ValueError(f'offset_m={self.offset_m} is out of range: must be in [0, 1]')
-        if not (0.0 <= self.noise_sd_mm <= 1000.0):
-            raise ValueError(f'noise_sd_mm={self.noise_sd_mm} is out of range: must be in '
-                             '[0, 1000]')
 
     @property
     def n_sensors(self) -> int:

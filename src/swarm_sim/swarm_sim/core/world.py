@@ -15,9 +15,11 @@ start poses, ``MOTORS`` motor offsets; per robot i ``child_seed(s, j, WALK, i)``
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
+from swarm_robot.core.params import DT, N_ROBOTS, ParamSpec, Validated
 from swarm_robot.core.rng import child_seed, MOTORS, PATTERN, POSES, SENSOR, Streams, TOF
 from swarm_sim.core import sensors as sensor_models
 from swarm_sim.core.arena import ArenaParams, load_world, random_pattern, tile_index
@@ -34,7 +36,7 @@ from swarm_sim.core.tof import read_tof, ToFParams
 
 
 @dataclass(frozen=True)
-class WorldConfig:
+class WorldConfig(Validated):
     """Everything about the simulated world of one trial (not the robots' algorithm)."""
 
     n_robots: int = 5
@@ -47,20 +49,20 @@ class WorldConfig:
     dt: float = 0.05
     pair_skin_m: float = 0.03
 
-    def __post_init__(self):
-        if int(self.n_robots) != self.n_robots or not (1 <= self.n_robots <= 1000):
-            raise ValueError(f'n_robots={self.n_robots} is out of range: must be an integer '
-                             'in [1, 1000]')
-        if not (0.0 <= self.fill <= 1.0):
-            raise ValueError(f'fill={self.fill} is out of range: must be in [0, 1]')
-        if self.sensor not in sensor_models.SENSOR_MODELS:
-            raise ValueError(f'sensor={self.sensor!r} is out of range: allowed are '
-                             f'{sorted(sensor_models.SENSOR_MODELS)}')
-        if not (1e-4 <= self.dt <= 0.2):
-            raise ValueError(f'dt={self.dt} is out of range: must be in [0.0001, 0.2] s')
-        if not (0.0 < self.pair_skin_m <= 1.0):
-            raise ValueError(f'pair_skin_m={self.pair_skin_m} is out of range: must be in '
-                             '(0, 1]')
+    PARTS: ClassVar[tuple[str, ...]] = ('arena', 'body', 'tof')
+    SPECS: ClassVar[dict[str, ParamSpec]] = {
+        'n_robots': N_ROBOTS,
+        'fill': ParamSpec('float', 0.0, 1.0, description='fraction of vibrating tiles f '
+                          '(rounded to whole tiles)'),
+        'pattern_file': ParamSpec('str', optional=True, description='world.txt pattern file '
+                                  'instead of a random pattern'),
+        'sensor': ParamSpec('choice', choices=tuple(sorted(sensor_models.SENSOR_MODELS)),
+                            description='sensor model of the observations (swarm_sim.core.'
+                            'sensors)'),
+        'dt': DT,
+        'pair_skin_m': ParamSpec('float', 0.0, 1.0, lo_open=True, description='skin of the '
+                                 'contact pair list (Verlet list), m'),
+    }
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,81 @@
+"""The settings of swarm_sim's nodes, each declared once as a spec (ROS-free).
+
+``sim_node`` declares ``SIM_NODE_SPECS`` with ``swarm_robot.node_utils.declare``: the world's
+quantities (``n_robots``, ``fill``, ``dt``, ``world_file``) share the specs of
+``swarm_sim.core.world.WorldConfig``, the seed the one of ``swarm_robot.core.params``; the rest
+are the node's own. docs/parameters.md is generated from these specs.
+"""
+
+from __future__ import annotations
+
+from swarm_robot.core.params import ParamSpec, SEED
+from swarm_sim.core.world import WorldConfig
+
+_W = WorldConfig.SPECS
+_WD = WorldConfig()
+
+
+def _period(default: float, what: str) -> ParamSpec:
+    return ParamSpec('float', 0.001, 10.0, default=default, description=what)
+
+
+SIM_NODE_SPECS: dict[str, ParamSpec] = {
+    'n_robots': _W['n_robots']._replace(default=_WD.n_robots),
+    'seed': SEED._replace(default=0),
+    'fill': _W['fill']._replace(default=_WD.fill),
+    'world_file': _W['pattern_file']._replace(default='', description='world.txt pattern '
+                                              "file instead of a random pattern ('' = draw "
+                                              'one from seed and fill)'),
+    'sensor': _W['sensor']._replace(default=_WD.sensor, description='sensor model of the '
+                                    'sample windows (swarm_sim.core.sensors): ideal, the '
+                                    "authors' drawn energies (gamma) or the accelerometer "
+                                    'model fitted to the real robots'),
+    'dt': _W['dt']._replace(default=_WD.dt),
+    'rtf': ParamSpec('float', 0.01, 10000.0, default=20.0, description='target real-time '
+                     'factor when free-running (sim s per wall s)'),
+    'lockstep': ParamSpec('bool', default=False, description='step only when every robot has '
+                          'answered the previous step with a wheel command'),
+    'tof_period_s': _period(0.05, 'ToF period, s of sim time (every step in lock-step)'),
+    'pose_period_s': _period(0.1, 'ground-truth pose period, s of sim time'),
+    'wait_for_robots_s': ParamSpec('float', 0.0, 3600.0, default=20.0, description='wall s '
+                                   'to wait, before the first step, for every robot and '
+                                   'listener to match'),
+    'extra_subscribers': ParamSpec('int', 0, 100, default=0, description='listeners besides '
+                                   'the robots and the monitor to wait for (1: a recorder)'),
+    'lockstep_timeout_s': ParamSpec('float', 0.01, 3600.0, default=2.0, description='lock-step: '
+                                    'wall s after which the late robots are named'),
+    'lockstep_skip_late': ParamSpec('bool', default=False, description='lock-step: after the '
+                                    'timeout, step on without the late robots (default: wait '
+                                    'for every robot however long it takes)'),
+    't_stop': ParamSpec('float', 0.0, 1e9, default=0.0, description='stop stepping at this '
+                        'sim time, s (0 = never)'),
+    'camera': ParamSpec('bool', default=False, description='render and publish the overhead '
+                        'camera (the camera_* parameters are declared only then)'),
+}
+
+
+def camera_specs() -> dict[str, ParamSpec]:
+    """sim_node's camera settings (declared with camera:=true), defaults from swarm_tracker's
+    RenderSettings (imported here, so a sim without a camera does not load swarm_tracker)."""
+    from swarm_tracker.core.render import RenderSettings
+
+    d = RenderSettings()
+    px = dict(lo=16, hi=20000)
+    return {
+        'camera_period_s': ParamSpec('float', 1e-6, 3600.0, default=0.5, description='camera '
+                                     'frame period, s of sim time'),
+        'camera_config_file': ParamSpec('str', default='', description='tracker/arena YAML of '
+                                        "the markers drawn ('' = swarm_tracker's)"),
+        'camera_width_px': ParamSpec('int', default=d.width, description='frame width, px',
+                                     **px),
+        'camera_height_px': ParamSpec('int', default=d.height, description='frame height, px',
+                                      **px),
+        'camera_focal_px': ParamSpec('float', 1.0, 1e6, default=d.focal_px,
+                                     description='focal length, px'),
+        'camera_blur_sigma_px': ParamSpec('float', 0.0, 50.0, default=d.blur_sigma_px,
+                                          description='Gaussian blur sigma, px'),
+        'camera_noise_sigma': ParamSpec('float', 0.0, 100.0, default=d.noise_sigma,
+                                        description='sensor noise sigma, grey levels'),
+        'camera_frame_id': ParamSpec('str', default='camera', description='frame_id of the '
+                                     'images'),
+    }
