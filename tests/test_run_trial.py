@@ -203,3 +203,44 @@ def test_lockstep_trial_waits_for_every_robot(tmp_path):
     # the sim stops a second past t_end (run_trial.sh sets t_stop) instead of running on
     stopped = float(re.search(r'stopped at t=(\S+) s', log).group(1))
     assert stopped <= 15 + 1 + 1e-6
+
+
+def test_rugbotsim_runs_the_robots_at_its_eta(tmp_path):
+    """--preset rugbotsim supplies every robot value: the robots run at its eta 1500 (their
+    log line says so) and result.json reports the eta they ran with."""
+    out = tmp_path / 'rugbotsim'
+    r = run_trial(out, '--preset', 'rugbotsim', '--fill', '0.48', '--seed', '4', '--robots',
+                  '2', '--t-end', '20', '--rtf', '10', '--no-record')
+    assert r.returncode == 0, r.stderr[-3000:]
+    result = json.loads((out / 'result.json').read_text())
+    assert result['eta'] == 1500.0 and result['strategy'] == 'soft'
+    for i in (1, 2):
+        log = (out / 'logs' / f'robot_{i}.log').read_text()
+        assert f'robot {i}: strategy=soft eta=1500 preset=rugbotsim' in log, log[-2000:]
+
+
+def test_params_cannot_silently_override_a_flag(tmp_path):
+    from swarm_robot.core.params import preset, save_config
+
+    best = tmp_path / 'best_params.yaml'
+    save_config(preset('paper'), best)  # as swarm-analysis pso writes it: strategy soft, eta 1000
+    r = subprocess.run(['bash', str(SCRIPT), '--strategy', 'none', '--eta', '1500', '--params',
+                        str(best), '--fill', '0.5', '--seed', '1', '--robots', '2', '--out',
+                        str(tmp_path / 'never')], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr == ('run_trial: --strategy none conflicts with strategy: soft in '
+                        'best_params.yaml\n')
+    assert not (tmp_path / 'never').exists()
+
+
+@pytest.mark.parametrize('script', ['run_trial.sh', 'run_experiment.sh'])
+@pytest.mark.parametrize('option', ['--fill', '--seed', '--out', '--robots'])
+def test_an_option_without_its_value_is_an_error_not_a_hang(script, option):
+    args = {'run_trial.sh': ['--fill', '0.5', '--seed', '1', '--robots', '2', '--out',
+                             '/tmp/never'],
+            'run_experiment.sh': ['--trials', '1']}[script]
+    r = subprocess.run(['bash', str(ROOT / 'scripts' / script), *args, option],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    prog = script.removesuffix('.sh')
+    assert r.stderr == f'{prog}: argument {option}: expected one argument\n'

@@ -45,16 +45,14 @@ import signal
 import sys
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException, ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from swarm_analysis.core import bagio
-from swarm_robot.node_utils import spin
+from swarm_robot.node_utils import run_node
 
 # history kept by a recording subscription: a Python callback can fall behind a burst
 RECORD_DEPTH = 1000
@@ -281,26 +279,15 @@ def _ignore_stop_signals() -> None:
 
 def main(args=None, *, parameter_overrides: list[Parameter] | None = None,
          node_name: str = 'recorder') -> int:
-    """Run the recorder until SIGINT/SIGTERM; returns the exit status."""
-    rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = Recorder(node_name, parameter_overrides=parameter_overrides or [])
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException, FileExistsError, bagio.BagError) as exc:
-        print(f'recorder: {exc}', file=sys.stderr)
-        status = 2
-    finally:
-        if node is not None:
-            _ignore_stop_signals()
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    """Run the recorder until SIGINT/SIGTERM; returns the exit status (2: a bad parameter or
+    output folder, one line on stderr)."""
+    def close(node):
+        _ignore_stop_signals()
+        node.close()
 
+    return run_node(node_name, lambda: Recorder(node_name,
+                                                parameter_overrides=parameter_overrides or []),
+                    args, on_exit=close, errors=(bagio.BagError,))
 
 if __name__ == '__main__':
     sys.exit(main())

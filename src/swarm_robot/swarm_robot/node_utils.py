@@ -77,6 +77,17 @@ def declare(node, specs: dict[str, ParamSpec], defaults: dict[str, Any] | None =
     return out
 
 
+def plain(name: str, ptype: int, description: str, lo=None, hi=None,
+          read_only: bool = True) -> ParameterDescriptor:
+    """A ParameterDescriptor for a node's own parameter."""
+    d = ParameterDescriptor(description=description, type=ptype, read_only=read_only)
+    if lo is not None and ptype == ParameterType.PARAMETER_DOUBLE:
+        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi))]
+    elif lo is not None and ptype == ParameterType.PARAMETER_INTEGER:
+        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+    return d
+
+
 def die_with_parent() -> None:
     """If SWARM_DIE_WITH_PARENT is set, ask Linux to SIGTERM this process when its parent dies.
 
@@ -186,7 +197,7 @@ def config_errors() -> tuple:
             ParameterUninitializedException)
 
 
-def run_node(name: str, factory, args=None, loop=None, on_exit=None) -> int:
+def run_node(name: str, factory, args=None, loop=None, on_exit=None, errors: tuple = ()) -> int:
     """The Jazzy main() of every node of the project (STYLE.md 9), written once.
 
     ``factory()`` builds the node after ``rclpy.init``; ``loop(node)`` runs it (default:
@@ -195,7 +206,8 @@ def run_node(name: str, factory, args=None, loop=None, on_exit=None) -> int:
     missing or unreadable ``--params-file``), a bad parameter or a bad file named by one end
     it with one line on stderr, ``<name>: <what was wrong and what is allowed>``, and exit code
     2. Any other error, and any error once the node runs (a bug in a callback), prints its
-    traceback and exits 1.
+    traceback and exits 1. ``errors`` adds exception types that mean a bad setting (a
+    package's own, such as a bag error).
     """
     import sys
     import traceback
@@ -220,7 +232,7 @@ def run_node(name: str, factory, args=None, loop=None, on_exit=None) -> int:
             return 2
         try:
             node = factory()
-        except config_errors() as exc:
+        except config_errors() + tuple(errors) as exc:
             print(f'{name}: {one_line(exc)}', file=sys.stderr)
             return 2
         code = (loop or spin)(node) or 0

@@ -84,10 +84,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
 import numpy as np
 from rcl_interfaces.msg import ParameterType, SetParametersResult
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -98,7 +95,7 @@ import serial
 
 from swarm_msgs.msg import AccelChunk, Arena, RadioFrame
 from swarm_robot import qos
-from swarm_robot.node_utils import die_with_parent, plain, spin, to_time
+from swarm_robot.node_utils import plain, run_node, to_time
 from swarm_sim.core import protocol as P
 from swarm_sim.core.arena import ArenaParams, load_world
 
@@ -587,24 +584,7 @@ def main(args=None):
     Spins like every node of the project (swarm_robot.node_utils.spin); the node's work is in
     its own threads, its executor only runs a few timers and the cmd_vel subscriptions.
     """
-    die_with_parent()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = RadioBridge()
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        print(f'radio_bridge: {exc}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
-
+    return run_node('radio_bridge', RadioBridge, args)
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -45,12 +45,10 @@ import sys
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from swarm_robot.node_utils import die_with_parent, plain, spin
+from swarm_robot.node_utils import plain, run_node, spin
 from swarm_sim.core.gateway import ChannelParams, make_sim, VirtualGateway, WorldSource
 from swarm_sim.core.live import ACCEL_MODELS, LiveSim
 from swarm_sim.core.world import WorldConfig
@@ -169,7 +167,6 @@ class VirtualSwarm(Node):
 
 def main(args=None):
     """Entry point: ``ros2 run swarm_sim virtual_swarm --ros-args -p pty_link:=PATH``."""
-    die_with_parent()
     node = None
     pending = []
 
@@ -180,29 +177,21 @@ def main(args=None):
         else:
             node.request_plugged(sig == signal.SIGUSR2)
 
-    for sig in (signal.SIGUSR1, signal.SIGUSR2):
-        signal.signal(sig, on_signal)
-    rclpy.init(args=args)
-    code = 0
-    try:
+    def make():
+        nonlocal node
         node = VirtualSwarm()
         if pending:
             node.request_plugged(pending[-1])
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException, OSError) as exc:
-        print(f'virtual_swarm: {exc}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            if node.gw.error is not None:
-                code = 1
-            node.get_logger().info(node.summary())
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+        return node
 
+    def loop(n):
+        spin(n)
+        return 1 if n.gw.error is not None else 0
+
+    for sig in (signal.SIGUSR1, signal.SIGUSR2):
+        signal.signal(sig, on_signal)
+    return run_node('virtual_swarm', make, args, loop=loop,
+                    on_exit=lambda n: n.get_logger().info(n.summary()))
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -518,17 +518,26 @@ class CameraNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Entry point ``camera_node`` (the Jazzy pattern of demo_nodes_py's talker)."""
-    rclpy.init(args=args)
+    """Entry point ``camera_node`` (the Jazzy pattern of demo_nodes_py's talker).
+
+    Bad ROS arguments (a missing or corrupt ``--params-file``), a bad parameter or a bad file
+    end it with one line on stderr and exit 2; an error once it runs prints its traceback.
+    """
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.exceptions import ParameterException
+    import yaml
+
     node = None
     try:
-        node = CameraNode()
+        try:
+            rclpy.init(args=args)
+            node = CameraNode()
+        except (ValueError, OSError, yaml.YAMLError, ParameterException, RCLError) as exc:
+            print(f'camera_node: error: {" ".join(str(exc).split())}', file=sys.stderr)
+            raise SystemExit(2) from None
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, FileNotFoundError) as exc:
-        print(f'camera_node: error: {exc}', file=sys.stderr)
-        raise SystemExit(2) from None
     finally:
         if node is not None:
             node.destroy_node()
