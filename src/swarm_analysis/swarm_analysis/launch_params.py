@@ -52,14 +52,11 @@ from swarm_robot.core.params import (
     SEED,
     STRATEGIES,
 )
+from swarm_sim.node_params import SIM_NODE_SPECS, TIME_SCALE, VIRTUAL_SWARM_SPECS
 
-FILL = ParamSpec('float', 0.0, 1.0, description='fraction of vibrating tiles f (rounded to '
-                 'whole tiles)')
-RTF = ParamSpec('float', 0.01, 10000.0, default=20.0, description='target real-time factor '
-                '(sim s per wall s)')
-BRIDGE_RTF = ParamSpec('float', 0.1, 10.0, default=1.0, description='real-time factor of the '
-                       "virtual robots and the bridge's /clock")
-LIVE_SENSORS = ('ideal', 'accelerometer')
+FILL = SIM_NODE_SPECS['fill']
+RTF = SIM_NODE_SPECS['rtf']
+LIVE_SENSORS = SIM_NODE_SPECS['sensor'].choices
 DOMAIN = ParamSpec('int', 0, 101, description='ROS_DOMAIN_ID (0..101: the ids whose ports do '
                    'not collide with ephemeral ports on Linux)')
 
@@ -270,13 +267,13 @@ def trial(argv: list[str]) -> dict[str, str]:
     if sensor not in LIVE_SENSORS:
         raise UsageError(f'--sensor {sensor!r} is not allowed: use ideal or accelerometer')
     bridge = backend == 'bridge'
-    rtf = _number('--rtf', args.rtf, BRIDGE_RTF if bridge else RTF)
+    rtf = _number('--rtf', args.rtf, TIME_SCALE if bridge else RTF)
     timeout = 1800 if args.timeout is None else _parse_text(
         '--timeout', args.timeout, ParamSpec('int', 1, 10**7), 'timeout')
     domain = '' if args.domain is None else str(
         _parse_text('--domain', args.domain, DOMAIN, 'domain'))
     radio_loss = 0.0 if args.radio_loss is None else _parse_text(
-        '--radio-loss', args.radio_loss, DROP_PROB, 'radio_loss')
+        '--radio-loss', args.radio_loss, VIRTUAL_SWARM_SPECS['radio_loss'], 'radio_loss')
     if args.camera and bridge:
         raise UsageError('--camera needs --backend sim (sim_node renders the frames)')
     if bridge:

@@ -79,3 +79,26 @@ def camera_specs() -> dict[str, ParamSpec]:
         'camera_frame_id': ParamSpec('str', default='camera', description='frame_id of the '
                                      'images'),
     }
+
+
+TIME_SCALE = ParamSpec('float', 0.1, 10.0, default=1.0, description='real-time factor of '
+                       'the virtual robots (trial s per wall s; give radio_bridge the same '
+                       'time_scale)')
+
+VIRTUAL_SWARM_SPECS: dict[str, ParamSpec] = {
+    **{k: SIM_NODE_SPECS[k] for k in ('n_robots', 'seed', 'fill', 'world_file', 'sensor', 'dt')},
+    'pty_link': ParamSpec('str', default='', description='path of the symlink to the pty '
+                          '(required)'),
+    'rtf': TIME_SCALE,
+    'accel_chunk_s': ParamSpec('float', 0.001, 1.0, default=0.05, description='period at '
+                               'which the World synthesises accelerometer samples, s (it runs '
+                               'at most this far ahead of the radio)'),
+    'tof_period_s': SIM_NODE_SPECS['tof_period_s'],
+    'pose_period_s': SIM_NODE_SPECS['pose_period_s'],
+    'radio_loss': ParamSpec('float', 0.0, 1.0, default=0.0, description='per-attempt loss '
+                            'probability of the radio channel'),
+    'clock_ppm': ParamSpec('float', 0.0, 1000.0, default=30.0, description="bound of the "
+                           "robots' crystal errors (uniform in +-ppm), ppm"),
+}
+PLUGGED = ParamSpec('bool', default=True, description='whether the gateway is plugged in '
+                    '(changeable at run time)')

@@ -79,11 +79,12 @@ import queue
 import sys
 import threading
 import time
+from typing import ClassVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
 import numpy as np
-from rcl_interfaces.msg import ParameterType, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -95,9 +96,11 @@ import serial
 
 from swarm_msgs.msg import AccelChunk, Arena, RadioFrame
 from swarm_robot import qos
-from swarm_robot.node_utils import plain, run_node, to_time
+from swarm_robot.core.params import dataclass_specs, ParamSpec, Validated
+from swarm_robot.node_utils import declare, run_node, to_time
 from swarm_sim.core import protocol as P
 from swarm_sim.core.arena import ArenaParams, load_world
+from swarm_sim.node_params import TIME_SCALE
 
 TOF_NAMES = ('center', 'left', 'right')
 TOF_FOV_RAD = math.radians(27.0)
@@ -108,50 +111,11 @@ RAW_FRAMES = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 
-_T = ParameterType
-# name, ROS type, description, lo, hi, read_only
-PARAMS = [
-    ('port', _T.PARAMETER_STRING, "the gateway's serial device", None, None, True),
-    ('baudrate', _T.PARAMETER_INTEGER, 'serial baud rate', 1200, 12_000_000, True),
-    ('n_robots', _T.PARAMETER_INTEGER, 'robots 1..n', 1, P.MAX_ROBOT_ID, True),
-    ('accel_mode', _T.PARAMETER_STRING, 'accel stream: ' + ' | '.join(P.ACCEL_MODES),
-     None, None, True),
-    ('accel_gate', _T.PARAMETER_STRING, 'accel gate: ' + ' | '.join(P.ACCEL_GATES),
-     None, None, True),
-    ('tof_hz', _T.PARAMETER_INTEGER, 'ToF report rate, Hz', 0, 50, True),
-    ('status_hz', _T.PARAMETER_INTEGER, 'robot status rate, Hz', 1, 10, True),
-    ('ping_hz', _T.PARAMETER_DOUBLE, 'pings per robot, Hz', 0.0, 20.0, True),
-    ('link_hz', _T.PARAMETER_DOUBLE, '/radio/link rate, Hz', 0.1, 20.0, True),
-    ('cmd_refresh_hz', _T.PARAMETER_DOUBLE, 'command re-send rate, Hz', 0.0, 50.0, True),
-    ('cmd_timeout_s', _T.PARAMETER_DOUBLE, 'no cmd_vel for this long sends zero (0 = hold), s',
-     0.0, 3600.0, False),
-    ('deadman_ms', _T.PARAMETER_INTEGER, 'robot-side command timeout (0 = none), ms',
-     0, 0xFFFF, True),
-    ('silent_after_s', _T.PARAMETER_DOUBLE, 'WARN after this long unheard, s', 0.01, 3600.0,
-     False),
-    ('lost_after_s', _T.PARAMETER_DOUBLE, 'ERROR after this long unheard, s', 0.01, 3600.0,
-     False),
-    ('reconnect_s', _T.PARAMETER_DOUBLE, 'retry period of a missing port, s', 0.01, 60.0, True),
-    ('clock_window_s', _T.PARAMETER_DOUBLE, 'stamp clock filter window, s', 0.1, 600.0, True),
-    ('autostart', _T.PARAMETER_BOOL, 'start the robots on connection', None, None, True),
-    ('stop_on_exit', _T.PARAMETER_BOOL, 'stop the robots at shutdown', None, None, True),
-    ('record_raw', _T.PARAMETER_BOOL, 'publish /radio/raw_frames', None, None, True),
-]
 RUNTIME = {'cmd_timeout_s', 'silent_after_s', 'lost_after_s'}
-# the node's own time keeping and arena (not protocol parameters): name, type, description,
-# lo, hi; all read-only
-CLOCK_PARAMS = [
-    ('publish_clock', _T.PARAMETER_BOOL, 'publish /clock in trial time', None, None),
-    ('clock_hz', _T.PARAMETER_DOUBLE, '/clock rate, Hz', 1.0, 1000.0),
-    ('time_scale', _T.PARAMETER_DOUBLE, 'trial s per wall s (virtual robots only)', 0.1, 10.0),
-    ('wait_for_robots_s', _T.PARAMETER_DOUBLE, 'longest wait for every robot before /clock '
-     'starts, s', 0.0, 3600.0),
-    ('world_file', _T.PARAMETER_STRING, 'world.txt of the arena for /arena', None, None),
-]
 
 
 @dataclass(frozen=True)
-class ClockParams:
+class ClockParams(Validated):
     """How radio_bridge keeps time and which arena it announces (parameters of these names)."""
 
     publish_clock: bool = False
@@ -160,12 +124,18 @@ class ClockParams:
     wait_for_robots_s: float = 20.0
     world_file: str = ''
 
-    def __post_init__(self):
-        for name, lo, hi in (('clock_hz', 1.0, 1000.0), ('time_scale', 0.1, 10.0),
-                             ('wait_for_robots_s', 0.0, 3600.0)):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and lo <= v <= hi):
-                raise ValueError(f'{name}={v} is out of range: must be in [{lo:g}, {hi:g}]')
+    SPECS: ClassVar[dict[str, ParamSpec]] = {
+        'publish_clock': ParamSpec('bool', description='publish /clock in trial time'),
+        'clock_hz': ParamSpec('float', 1.0, 1000.0, description='/clock rate, Hz'),
+        'time_scale': TIME_SCALE._replace(description='trial s per wall s (virtual robots '
+                                          'only; needs publish_clock)'),
+        'wait_for_robots_s': ParamSpec('float', 0.0, 3600.0, description='longest wait for '
+                                       'every robot before /clock starts, s'),
+        'world_file': ParamSpec('str', description="world.txt of the arena for /arena ('' = "
+                                'none)'),
+    }
+
+    def _check_together(self):
         if self.time_scale != 1.0 and not self.publish_clock:
             raise ValueError(f'time_scale={self.time_scale} is not allowed without '
                              'publish_clock: wall-clock stamps run at the rate of the wall')
@@ -188,17 +158,12 @@ class RadioBridge(Node):
         super().__init__('radio_bridge', **kwargs)
         self._created = time.monotonic()
         self._mono0: float | None = None         # trial time 0: the first connection
-        defaults = P.BridgeParams()
-        for name, ptype, desc, lo, hi, ro in PARAMS:
-            self.declare_parameter(name, getattr(defaults, name),
-                                   plain(name, ptype, desc, lo, hi, read_only=ro))
-        self.cfg = P.BridgeParams(**{name: self.get_parameter(name).value
-                                     for name, *_ in PARAMS})
-        cdef = ClockParams()
-        for name, ptype, desc, lo, hi in CLOCK_PARAMS:
-            self.declare_parameter(name, getattr(cdef, name), plain(name, ptype, desc, lo, hi))
-        self.clock_cfg = ClockParams(**{name: self.get_parameter(name).value
-                                        for name, *_ in CLOCK_PARAMS})
+        specs = dataclass_specs(P.BridgeParams)
+        values = declare(self, {k: v for k, v in specs.items() if k not in RUNTIME})
+        values.update(declare(self, {k: v for k, v in specs.items() if k in RUNTIME},
+                              read_only=False))
+        self.cfg = P.BridgeParams(**values)
+        self.clock_cfg = ClockParams(**declare(self, dataclass_specs(ClockParams)))
         self.arena = (self._load_arena(self.clock_cfg.world_file)
                       if self.clock_cfg.world_file else None)
         self.clock_started = False

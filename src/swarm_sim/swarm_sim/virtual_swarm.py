@@ -21,7 +21,7 @@ parameter ``plugged`` does the same.
 
 Parameters (read-only unless noted; the trial's shared parameter file provides the first
 five):
-    n_robots (int, 1..100, default 5): robots 1..n.
+    n_robots (int, 1..250, default 5): robots 1..n.
     seed (int, default 0): trial 0 of this seed, as sim_node and the batch engine.
     fill (double, [0, 1], default 0.48); world_file (string, default ''): a world.txt pattern
         instead of a random one.
@@ -42,38 +42,17 @@ from __future__ import annotations
 import signal
 import sys
 
-from rcl_interfaces.msg import ParameterType, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from swarm_robot.node_utils import plain, run_node, spin
+from swarm_robot.node_utils import declare, run_node, spin
 from swarm_sim.core.gateway import ChannelParams, make_sim, VirtualGateway, WorldSource
-from swarm_sim.core.live import ACCEL_MODELS, LiveSim
+from swarm_sim.core.live import LiveSim
 from swarm_sim.core.world import WorldConfig
-
-_T = ParameterType
-# name, default, type, description, lo, hi
-PARAMS = [
-    ('n_robots', 5, _T.PARAMETER_INTEGER, 'number of robots', 1, 100),
-    ('seed', 0, _T.PARAMETER_INTEGER, 'trial seed', 0, 2**62),
-    ('fill', 0.48, _T.PARAMETER_DOUBLE, 'fraction of vibrating tiles', 0.0, 1.0),
-    ('world_file', '', _T.PARAMETER_STRING, 'world.txt pattern file', None, None),
-    ('sensor', 'ideal', _T.PARAMETER_STRING, 'accelerometer stream: ' + ', '.join(ACCEL_MODELS),
-     None, None),
-    ('dt', 0.05, _T.PARAMETER_DOUBLE, 'physics step, s', 0.001, 0.2),
-    ('pty_link', '', _T.PARAMETER_STRING, 'path of the symlink to the pty (required)',
-     None, None),
-    ('rtf', 1.0, _T.PARAMETER_DOUBLE, 'real-time factor', 0.1, 10.0),
-    ('accel_chunk_s', 0.05, _T.PARAMETER_DOUBLE, 'accelerometer synthesis period, s',
-     0.001, 1.0),
-    ('tof_period_s', 0.05, _T.PARAMETER_DOUBLE, 'ToF period of the World, s', 0.001, 10.0),
-    ('pose_period_s', 0.1, _T.PARAMETER_DOUBLE, 'pose period of the World, s', 0.001, 10.0),
-    ('radio_loss', 0.0, _T.PARAMETER_DOUBLE, 'per-attempt radio loss probability', 0.0, 1.0),
-    ('clock_ppm', 30.0, _T.PARAMETER_DOUBLE, "bound of the robots' crystal errors, ppm",
-     0.0, 1000.0),
-]
+from swarm_sim.node_params import PLUGGED, VIRTUAL_SWARM_SPECS
 
 
 class VirtualSwarm(Node):
@@ -85,18 +64,16 @@ class VirtualSwarm(Node):
                                          if p.name != 'use_sim_time']
         kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=False))
         super().__init__('virtual_swarm', **kwargs)
-        for name, default, ptype, desc, lo, hi in PARAMS:
-            self.declare_parameter(name, default, plain(name, ptype, desc, lo, hi))
-        self.declare_parameter('plugged', True, plain(
-            'plugged', _T.PARAMETER_BOOL, 'whether the gateway is plugged in', read_only=False))
-        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        v = declare(self, VIRTUAL_SWARM_SPECS)
+        declare(self, {'plugged': PLUGGED}, read_only=False)
+        g = v.__getitem__
         link = g('pty_link')
         if not link:
             raise ValueError("pty_link='' is not allowed: give -p pty_link:=PATH")
         self.n = int(g('n_robots'))
         self.seed = int(g('seed'))
         cfg = WorldConfig(n_robots=self.n, fill=float(g('fill')),
-                          pattern_file=g('world_file') or None, dt=float(g('dt')))
+                          pattern_file=g('world_file'), dt=float(g('dt')))
         live = LiveSim(cfg, accel_model=g('sensor'), accel_chunk_s=g('accel_chunk_s'),
                        tof_period_s=g('tof_period_s'), pose_period_s=g('pose_period_s'))
         self.world = WorldSource(live, self.seed)

@@ -33,9 +33,11 @@ from collections import deque
 from dataclasses import dataclass, field
 import math
 import struct
-from typing import NamedTuple, Union
+from typing import ClassVar, NamedTuple, Union
 
 import numpy as np
+
+from swarm_robot.core.params import N_ROBOTS, ParamSpec, Validated
 
 # ---------------------------------------------------------------------------------------------
 # Constants
@@ -1197,14 +1199,8 @@ class BridgeEndpoint:
 LEVEL_OK, LEVEL_WARN, LEVEL_ERROR = 0, 1, 2      # diagnostic_msgs/DiagnosticStatus levels
 
 
-def _range(name: str, value: float, lo: float, hi: float) -> None:
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value) and lo <= value <= hi):
-        raise ValueError(f'{name}={value!r} is out of range: must be in [{lo}, {hi}]')
-
-
 @dataclass(frozen=True)
-class BridgeParams:
+class BridgeParams(Validated):
     """What radio_bridge is configured with (the ROS parameters of the same names).
 
     Rates in Hz, times in s. ``accel_mode`` / ``accel_gate``: keys of ACCEL_MODES /
@@ -1233,28 +1229,44 @@ class BridgeParams:
     stop_on_exit: bool = True
     record_raw: bool = True
 
-    def __post_init__(self):
-        if not isinstance(self.port, str) or not self.port:
+    SPECS: ClassVar[dict[str, ParamSpec]] = {
+        'port': ParamSpec('str', description="the gateway's serial device"),
+        'baudrate': ParamSpec('int', 1200, 12_000_000, description='serial baud rate'),
+        'n_robots': N_ROBOTS._replace(description='robots 1..n (n_robots of the trial; at '
+                                      'most MAX_ROBOT_ID)'),
+        'accel_mode': ParamSpec('choice', choices=tuple(ACCEL_MODES), description='the '
+                                "robots' accelerometer stream: off, magnitude or x, y, z"),
+        'accel_gate': ParamSpec('choice', choices=tuple(ACCEL_GATES), description='when the '
+                                'robots stream it: always, or only while stopped'),
+        'tof_hz': ParamSpec('int', 0, 50, description='ToF report rate, Hz'),
+        'status_hz': ParamSpec('int', 1, 10, description='robot status rate, Hz'),
+        'ping_hz': ParamSpec('float', 0.0, 20.0, description='pings per robot, Hz'),
+        'link_hz': ParamSpec('float', 0.1, 20.0, description='/radio/link rate, Hz'),
+        'cmd_refresh_hz': ParamSpec('float', 0.0, 50.0, description='command re-send rate, '
+                                    'Hz (at least two per dead-man time)'),
+        'cmd_timeout_s': ParamSpec('float', 0.0, 3600.0, description='no cmd_vel for this '
+                                   'long sends zero (0 = hold), s'),
+        'deadman_ms': ParamSpec('int', 0, 0xFFFF, description='robot-side command timeout '
+                                '(0 = none), ms'),
+        'silent_after_s': ParamSpec('float', 0.01, 3600.0, description='WARN after this long '
+                                    'unheard, s'),
+        'lost_after_s': ParamSpec('float', 0.01, 3600.0, description='ERROR after this long '
+                                  'unheard, s (>= silent_after_s)'),
+        'reconnect_s': ParamSpec('float', 0.01, 60.0, description='retry period of a missing '
+                                 'port, s'),
+        'clock_window_s': ParamSpec('float', 0.1, 600.0, description='stamp clock filter '
+                                    'window, s'),
+        'autostart': ParamSpec('bool', description='start the robots on connection'),
+        'stop_on_exit': ParamSpec('bool', description='stop the robots at shutdown'),
+        'record_raw': ParamSpec('bool', description='publish /radio/raw_frames'),
+    }
+
+    def _check_together(self):
+        if not self.port:
             raise ValueError(f'port={self.port!r} is not allowed: must be a device path')
-        _check('baudrate', self.baudrate, 1200, 12_000_000)
-        _check('n_robots', self.n_robots, 1, MAX_ROBOT_ID)
-        if self.accel_mode not in ACCEL_MODES:
-            raise ValueError(f'accel_mode={self.accel_mode!r} is not allowed: must be one of '
-                             + ', '.join(ACCEL_MODES))
-        if self.accel_gate not in ACCEL_GATES:
-            raise ValueError(f'accel_gate={self.accel_gate!r} is not allowed: must be one of '
-                             + ', '.join(ACCEL_GATES))
-        _check('tof_hz', self.tof_hz, 0, 50)
-        _check('status_hz', self.status_hz, 1, 10)
-        _range('ping_hz', self.ping_hz, 0.0, 20.0)
-        _range('link_hz', self.link_hz, 0.1, 20.0)
-        _range('cmd_refresh_hz', self.cmd_refresh_hz, 0.0, 50.0)
-        _range('cmd_timeout_s', self.cmd_timeout_s, 0.0, 3600.0)
-        _check('deadman_ms', self.deadman_ms, 0, 0xFFFF)
-        _range('silent_after_s', self.silent_after_s, 0.01, 3600.0)
-        _range('lost_after_s', self.lost_after_s, self.silent_after_s, 3600.0)
-        _range('reconnect_s', self.reconnect_s, 0.01, 60.0)
-        _range('clock_window_s', self.clock_window_s, 0.1, 600.0)
+        if self.lost_after_s < self.silent_after_s:
+            raise ValueError(f'lost_after_s={self.lost_after_s} is out of range: must be in '
+                             f'[silent_after_s={self.silent_after_s}, 3600]')
         if self.deadman_ms and self.cmd_refresh_hz * self.deadman_ms < 2000.0:
             raise ValueError(f'cmd_refresh_hz={self.cmd_refresh_hz} is out of range: with '
                              f'deadman_ms={self.deadman_ms} it must be >= '
