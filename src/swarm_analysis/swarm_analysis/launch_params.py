@@ -39,6 +39,7 @@ import yaml
 
 from swarm_analysis.node_params import T_END
 from swarm_robot.core.params import (
+    allowed_text,
     check,
     config_from_dict,
     config_to_dict,
@@ -51,6 +52,7 @@ from swarm_robot.core.params import (
     PRESETS,
     SEED,
     STRATEGIES,
+    value_text,
 )
 from swarm_sim.node_params import SIM_NODE_SPECS, TIME_SCALE, VIRTUAL_SWARM_SPECS
 
@@ -400,6 +402,26 @@ def experiment(argv: list[str]) -> dict[str, str]:
     return {'TRIALS': str(trials), 'SEED': str(seed), 'STRATEGIES': ' '.join(strategies),
             'FILL': repr(float(fill)), 'ROBOTS': str(robots), 'OUT': args.out or '',
             'PASS': rest}
+
+
+def flag_table() -> str:
+    """Markdown: each run_trial.sh option that sets a parameter, the key, what it allows."""
+    lines = ['| option | sets | default | allowed | description |', '|---|---|---|---|---|']
+    default = {'preset': "`'paper'`", 'strategy': "the preset's", 'eta': "the preset's",
+               'seed': 'required', 'n_robots': 'required', 'fill': 'required',
+               't_end': '1200', 'drop_prob': '0'}
+    for flag, key in FLAG_KEYS.items():
+        spec = _spec_of(key)
+        lines.append(f'| `{flag}` | `{key}` | {default[key]} | {allowed_text(spec)} | '
+                     f'{spec.description} |')
+    extra = (('--rtf', RTF, "sim_node `rtf`; with --backend bridge the virtual robots' and "
+              "the bridge's `time_scale`, " + allowed_text(TIME_SCALE)),
+             ('--sensor', SIM_NODE_SPECS['sensor'], 'sim_node `sensor`'),
+             ('--radio-loss', VIRTUAL_SWARM_SPECS['radio_loss'], 'virtual_swarm `radio_loss`'))
+    for flag, spec, sets in extra:
+        lines.append(f'| `{flag}` | {sets} | {value_text(spec.default)} | {allowed_text(spec)} | '
+                     f'{spec.description} |')
+    return '\n'.join(lines) + '\n'
 
 
 def shell(values: dict[str, Any]) -> str:

@@ -131,7 +131,7 @@ def test_a_missing_params_file_is_named(tmp_path):
     (['--bogus'], 'unrecognized arguments: --bogus'),
     (['--robots', '300'], "--robots '300' is not allowed: must be in [1, 250]"),
     (['--fill', '1.5'], "--fill '1.5' is not allowed: must be in [0, 1]"),
-    (['--seed', '-1'], "--seed '-1' is not allowed: must be in [0, 4.611686018427388e18]"),
+    (['--seed', '-1'], "--seed '-1' is not allowed: must be in [0, 2^62]"),
     (['--eta', 'x'], "--eta 'x' is not allowed: must be a number in [0, 1e9]"),
     (['--strategy', 'bold'], "--strategy 'bold' is not allowed: must be one of 'none', "
                              "'positive', 'soft'"),

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import yaml
 
+from swarm_robot.core.params import check, N_ROBOTS
+
 DEFAULT_ROSTER = Path(__file__).resolve().parent.parent / 'config' / 'roster.yaml'
 
 
@@ -72,8 +74,7 @@ def load_roster(path: str | Path | None = None, n_robots: int | None = None) -> 
     if len(set(ids)) != len(ids):
         raise ValueError(f'{path}: robot ids must be distinct, got {ids}')
     if n_robots is not None:
-        if not 1 <= n_robots <= 1000:
-            raise ValueError(f'n_robots={n_robots} is out of range: must be in [1, 1000]')
+        n_robots = check('n_robots', n_robots, N_ROBOTS)
         used = set(ids)
         nxt = 1
         while len(out) < n_robots:

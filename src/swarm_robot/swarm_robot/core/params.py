@@ -52,6 +52,8 @@ def _fmt(x: Any) -> str:
     if isinstance(x, bool) or not isinstance(x, numbers.Real):
         return repr(x)
     x = float(x) if not isinstance(x, numbers.Integral) else int(x)
+    if isinstance(x, int) and x >= 2**20 and x & (x - 1) == 0:
+        return f'2^{x.bit_length() - 1}'
     if isinstance(x, float) and math.isinf(x):
         return 'inf' if x > 0 else '-inf'
     if x != 0 and float(x).is_integer() and abs(x) >= 1e5:
@@ -116,7 +118,9 @@ _check = check
 
 def allowed_text(spec: ParamSpec) -> str:
     """What ``spec`` allows, in words: '[1, 1e6]', "'clamp' | 'abs'", 'true | false', ..."""
-    text = {'bool': 'true \\| false', 'str': 'text',
+    if spec.kind == 'str':
+        return 'text'
+    text = {'bool': 'true \\| false',
             'choice': ' \\| '.join(f'`{c}`' for c in spec.choices)}.get(spec.kind)
     if text is None:
         text = _range_text(spec)
@@ -141,13 +145,14 @@ def spec_table(specs: dict[str, ParamSpec], defaults: dict[str, Any] | None = No
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     for name, spec in specs.items():
         cells = [f'`{name}`', kinds[spec.kind]]
-        cells += [_cell(col.get(name)) for col in columns.values()]
+        cells += [value_text(col.get(name)) for col in columns.values()]
         cells += [allowed_text(spec), spec.description.replace('|', '\\|')]
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines) + '\n'
 
 
-def _cell(value: Any) -> str:
+def value_text(value: Any) -> str:
+    """A default as the docs' tables show it: true, `'soft'`, 1e6, [0, 25, -25], -."""
     if value is None:
         return '-'
     if isinstance(value, bool):
