@@ -28,8 +28,16 @@ COMMAND_MODULES = (
 )
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line, ``<prog>: error: <message>``, exit 2 (its
+    sub-command parsers are of the same class)."""
+
+    def error(self, message: str):
+        self.exit(2, f'{self.prog}: error: {message}\n')
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog='swarm-analysis',
         description='Batch simulation, experiments, optimisation, calibration and figures '
                     'for swarm-inspect.')
@@ -42,7 +50,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as stop:  # --help, or a bad option (one line on stderr)
+        return int(stop.code or 0)
     try:
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError) as exc:

@@ -48,11 +48,13 @@ from swarm_robot.core.params import (
     PARAM_GROUP,
     param_specs,
     ParamSpec,
+    parse_text,
     preset,
     PRESETS,
     SEED,
     STRATEGIES,
     value_text,
+    why,
 )
 from swarm_sim.node_params import SIM_NODE_SPECS, TIME_SCALE, VIRTUAL_SWARM_SPECS
 
@@ -94,19 +96,9 @@ def _spec_of(key: str) -> ParamSpec:
 def _parse_text(flag: str, text: str, spec: ParamSpec, key: str) -> Any:
     """A flag's text as the value of ``key``, checked with its spec."""
     try:
-        if spec.kind == 'float':
-            value: Any = float(text)
-        elif spec.kind == 'int':
-            value = int(text)
-        else:
-            value = text
-    except ValueError:
-        value = text
-    try:
-        return check(key, value, spec)
+        return parse_text(key, text, spec)
     except ValueError as exc:
-        why = str(exc).split(': ', 1)[-1]  # check's text after "key=value is ...: "
-        raise UsageError(f'{flag} {text!r} is not allowed: {why}') from None
+        raise UsageError(f'{flag} {text!r} is not allowed: {why(exc)}') from None
 
 
 def read_params_file(path: str) -> dict[str, Any]:

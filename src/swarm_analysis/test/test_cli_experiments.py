@@ -69,4 +69,8 @@ def test_errors_exit_2(capsys):
     assert main(['run', '--trials', '0']) == 2
     assert 'out of range' in capsys.readouterr().err
     assert main(['run', '--loss', '2', *TINY]) == 2
-    assert 'loss=2.0 is out of range' in capsys.readouterr().err
+    assert capsys.readouterr().err == ("swarm-analysis run: error: argument --loss: '2' is not "
+                                       'allowed: must be in [0, 1]\n')
+    assert main(['run', '--robots']) == 2
+    assert capsys.readouterr().err == ('swarm-analysis run: error: argument --robots: expected '
+                                       'one argument\n')

@@ -79,3 +79,83 @@ def test_an_unknown_executor_is_named(monkeypatch):
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def _node():
+    return rclpy.create_node('run_node_probe')
+
+
+def test_run_node_bad_parameter_is_one_line_exit_2(capfd):
+    from swarm_robot.node_utils import run_node
+
+    def factory():
+        raise ValueError('tau_ms=-5 is out of range: must be in [1, 1e6]')
+    assert run_node('probe', factory, args=[]) == 2
+    err = capfd.readouterr().err
+    assert err == 'probe: tau_ms=-5 is out of range: must be in [1, 1e6]\n'
+
+
+def test_run_node_missing_file_is_one_line_exit_2(capfd, tmp_path):
+    from swarm_robot.node_utils import run_node
+
+    def factory():
+        open(tmp_path / 'world.txt')
+    assert run_node('probe', factory, args=[]) == 2
+    err = capfd.readouterr().err
+    assert err.startswith('probe: [Errno 2] No such file or directory') and err.count('\n') == 1
+
+
+def test_run_node_bug_in_a_callback_is_a_traceback_exit_1(capfd):
+    """A ValueError raised once the node runs is a bug, not a bad parameter."""
+    from swarm_robot.node_utils import run_node
+
+    def loop(node):
+        raise ValueError('a callback failed')
+    assert run_node('probe', _node, args=[], loop=loop) == 1
+    err = capfd.readouterr().err
+    assert 'Traceback (most recent call last)' in err and 'ValueError: a callback failed' in err
+    assert not err.startswith('probe:')
+
+
+def test_run_node_unexpected_error_while_starting_is_a_traceback(capfd):
+    from swarm_robot.node_utils import run_node
+
+    def factory():
+        raise AttributeError('no such thing')
+    assert run_node('probe', factory, args=[]) == 1
+    assert 'Traceback' in capfd.readouterr().err
+
+
+def test_run_node_bad_params_file_is_one_line(capfd, tmp_path):
+    from swarm_robot.node_utils import run_node
+
+    bad = tmp_path / 'p.yaml'
+    bad.write_text('/**: [\n')
+    assert run_node('probe', _node, args=['--ros-args', '--params-file', str(bad)]) == 2
+    err = capfd.readouterr().err
+    assert err.startswith(f"probe: --params-file '{bad}' is not valid YAML at line 2")
+    assert err.count('\n') == 1
+
+
+def test_declare_takes_a_whole_number_for_a_double_and_names_a_bad_value():
+    from rclpy.parameter import Parameter
+
+    from swarm_robot.core.params import ParamSpec
+    from swarm_robot.node_utils import declare
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        spec = {'eta': ParamSpec('float', 0.0, 1e9, default=1000.0)}
+        node = rclpy.create_node('declare_probe', context=ctx,
+                                 parameter_overrides=[Parameter('eta', value=1500)])
+        assert declare(node, spec) == {'eta': 1500.0}
+        assert node.get_parameter('eta').type_ == Parameter.Type.DOUBLE
+        node.destroy_node()
+        node = rclpy.create_node('declare_probe', context=ctx,
+                                 parameter_overrides=[Parameter('eta', value=-1.0)])
+        with pytest.raises(ValueError, match=r'^eta=-1 is out of range: must be in \[0, 1e9\]$'):
+            declare(node, spec)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

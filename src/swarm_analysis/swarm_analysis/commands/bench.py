@@ -21,7 +21,11 @@ import os
 
 import numpy as np
 
+from swarm_analysis.commands.run import spec_option
 from swarm_analysis.core.machine import describe as describe_machine
+from swarm_analysis.node_params import T_END
+from swarm_robot.core.params import DT, N_ROBOTS, SEED
+from swarm_sim.core.world import WorldConfig
 
 PSO_BUDGET_TRIALS = 30 * 50 * 16   # particles x iterations x re-evaluations (PAPER.md)
 
@@ -33,7 +37,6 @@ def measure(trials: int, dt: float, t_end: float = 1200.0, seed: int = 1, fill: 
     """Run one batch and return the throughput record."""
     from swarm_robot.core.params import preset
     from swarm_sim.core.batch import run_batch
-    from swarm_sim.core.world import WorldConfig
 
     cfg = preset(preset_name)
     cfg = dataclasses.replace(cfg, strategy=dataclasses.replace(cfg.strategy,
@@ -72,7 +75,6 @@ def warm_up() -> float:
 
     from swarm_robot.core.params import preset
     from swarm_sim.core.batch import run_batch
-    from swarm_sim.core.world import WorldConfig
     t0 = time.perf_counter()
     run_batch(preset('paper'), 0, 1, WorldConfig(), t_end=1.0)
     from swarm_robot.core.belief import integer_table
@@ -120,11 +122,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
                        description=__doc__.split('\n\n')[0])
     p.add_argument('--trials', type=int, nargs='+', default=[1, 16, 480],
                    help='trial counts to measure (default: 1 16 480)')
-    p.add_argument('--dt', type=float, default=0.05, help='step, s (default 0.05)')
-    p.add_argument('--t-end', type=float, default=1200.0, help='T_end, s (default 1200)')
-    p.add_argument('--seed', type=int, default=1)
-    p.add_argument('--fill', type=float, default=0.48)
-    p.add_argument('--robots', type=int, default=5)
+    spec_option(p, '--dt', 'dt', DT, 0.05)
+    spec_option(p, '--t-end', 't_end', T_END, 1200.0)
+    spec_option(p, '--seed', 'seed', SEED, 1)
+    spec_option(p, '--fill', 'fill', WorldConfig.SPECS['fill'], 0.48)
+    spec_option(p, '--robots', 'n_robots', N_ROBOTS, 5)
     p.add_argument('--strategy', choices=('none', 'positive', 'soft'), default='none')
     p.add_argument('--cpu', type=int, default=0,
                    help='pin to this CPU (default 0; -1 = do not pin)')

@@ -29,36 +29,56 @@ from swarm_analysis.commands.progress import progress
 from swarm_analysis.core import experiments as ex
 from swarm_analysis.core import stats
 from swarm_analysis.core.executors import EXECUTORS, make_executor
-from swarm_robot.core.params import PRESETS, STRATEGIES
+from swarm_analysis.node_params import T_END
+from swarm_robot.core.params import (
+    cli_help,
+    cli_type,
+    DROP_PROB,
+    DT,
+    N_ROBOTS,
+    param_specs,
+    ParamSpec,
+    PRESETS,
+    SEED,
+    STRATEGIES,
+)
 from swarm_sim.core.sensors import SENSOR_MODELS
+from swarm_sim.core.world import WorldConfig
 
 # shared options and helpers ------------------------------------------------------------------
+
+
+def spec_option(p: argparse.ArgumentParser, flag: str, name: str, spec: ParamSpec, default,
+                shown: str | None = None) -> None:
+    """An option that sets the quantity ``name``: parsed and checked with its one spec, its
+    help text the spec's (description, what is allowed, the default)."""
+    p.add_argument(flag, type=cli_type(name, spec), default=default,
+                   help=cli_help(spec._replace(default=default), shown))
 
 
 def add_setting_args(p: argparse.ArgumentParser, strategy: bool = True,
                      trials: int | None = 100, fill: bool = True) -> None:
     """Options that describe a setting (strategy, eta, fill, robots, preset, params, ...)."""
+    specs = param_specs()
     if strategy:
         p.add_argument('--strategy', choices=STRATEGIES, default='soft',
                        help='none = u-, positive = u+, soft = u^s (default soft)')
-    p.add_argument('--eta', type=float, default=None,
-                   help="soft-feedback eta (default: the preset's, 1000 for paper)")
+    spec_option(p, '--eta', 'eta', specs['eta'], None, "the preset's, 1000 for paper")
     if fill:
-        p.add_argument('--fill', type=float, default=0.48, help='fill ratio f (default 0.48)')
+        spec_option(p, '--fill', 'fill', WorldConfig.SPECS['fill'], 0.48)
     if trials is not None:
         p.add_argument('--trials', type=int, default=trials,
                        help=f'randomized trials per setting (default {trials})')
-    p.add_argument('--seed', type=int, default=1, help='seed of the trials (default 1)')
-    p.add_argument('--robots', type=int, default=5, help='swarm size (default 5)')
+    spec_option(p, '--seed', 'seed', SEED, 1)
+    spec_option(p, '--robots', 'n_robots', N_ROBOTS, 5)
     p.add_argument('--preset', choices=PRESETS, default='paper',
                    help='robot and world preset (default paper)')
     p.add_argument('--params', metavar='FILE.yaml', default=None,
                    help='flat robot parameters on top of the preset (e.g. the best_params.yaml '
                         'of swarm-analysis pso)')
-    p.add_argument('--dt', type=float, default=0.05, help='simulation step, s (default 0.05)')
-    p.add_argument('--t-end', type=float, default=1200.0, help='T_end, s (default 1200)')
-    p.add_argument('--loss', type=float, default=0.0,
-                   help='message drop probability (default 0)')
+    spec_option(p, '--dt', 'dt', DT, 0.05)
+    spec_option(p, '--t-end', 't_end', T_END, 1200.0)
+    spec_option(p, '--loss', 'drop_prob', DROP_PROB, 0.0)
     p.add_argument('--sensor', choices=sorted(SENSOR_MODELS), default=None,
                    help="sensor model (default: the preset's: ideal for paper, gamma for "
                         'rugbotsim)')

@@ -116,6 +116,45 @@ def check(name: str, value: Any, spec: ParamSpec) -> Any:
 _check = check
 
 
+def parse_text(name: str, text: str, spec: ParamSpec) -> Any:
+    """A command-line option's text as the value of ``name``: converted to the spec's kind
+    and checked (ValueError with ``check``'s message when bad)."""
+    value: Any = text
+    try:
+        if spec.kind == 'float':
+            value = float(text)
+        elif spec.kind == 'int':
+            value = int(text)
+    except ValueError:
+        pass
+    return check(name, value, spec)
+
+
+def why(exc: ValueError) -> str:
+    """What ``check``'s message says is allowed (the text after 'name=value is ...: ')."""
+    return str(exc).split(': ', 1)[-1]
+
+
+def cli_type(name: str, spec: ParamSpec):
+    """An argparse ``type=`` for an option that sets ``name``: converted and checked with the
+    spec, so the option has the parameter's one bound (error: what is allowed)."""
+    import argparse
+
+    def parse(text: str):
+        try:
+            return parse_text(name, text, spec)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f'{text!r} is not allowed: {why(exc)}') from None
+    parse.__name__ = name
+    return parse
+
+
+def cli_help(spec: ParamSpec, default: str | None = None) -> str:
+    """An option's help text from its spec: description, what is allowed, the default."""
+    d = value_text(spec.default) if default is None else default
+    return f'{spec.description}; {allowed_text(spec)} (default {d})'.replace('\\|', '|')
+
+
 def allowed_text(spec: ParamSpec) -> str:
     """What ``spec`` allows, in words: '[1, 1e6]', "'clamp' | 'abs'", 'true | false', ..."""
     if spec.kind == 'str':
@@ -188,9 +227,15 @@ class _Validated:
         for f in fields(self):
             if f.name in self.PARTS:
                 continue
-            spec = self.SPECS[f.name]
+            spec = self.spec(f.name)
             object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name), spec))
         self._check_together()
+
+    @classmethod
+    def spec(cls, name: str) -> ParamSpec:
+        """The spec a field is checked with (override for choices from a registry that can
+        grow, such as the sensor models)."""
+        return cls.SPECS[name]
 
     def _check_together(self) -> None:
         """Checks that involve several fields (override)."""

@@ -64,6 +64,13 @@ class WorldConfig(Validated):
                                  'contact pair list (Verlet list), m'),
     }
 
+    @classmethod
+    def spec(cls, name: str) -> ParamSpec:
+        """``sensor``: one of the sensor models registered now (the registry can grow)."""
+        if name == 'sensor':
+            return cls.SPECS[name]._replace(choices=tuple(sorted(sensor_models.SENSOR_MODELS)))
+        return cls.SPECS[name]
+
 
 @dataclass(frozen=True)
 class TrialSetup:
