@@ -55,6 +55,7 @@ from swarm_robot.core.params import (
     STRATEGIES,
     value_text,
     why,
+    yaml_problem,
 )
 from swarm_sim.node_params import SIM_NODE_SPECS, TIME_SCALE, VIRTUAL_SWARM_SPECS
 
@@ -111,10 +112,7 @@ def read_params_file(path: str) -> dict[str, Any]:
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        where = getattr(exc, 'problem_mark', None)
-        at = f' at line {where.line + 1}, column {where.column + 1}' if where else ''
-        problem = getattr(exc, 'problem', None) or 'not YAML'
-        raise UsageError(f'--params {path!r} is not valid YAML{at}: {problem}') from None
+        raise UsageError(f'--params {path!r} is not valid YAML{yaml_problem(exc)}') from None
     if data is None:
         return {}
     if isinstance(data, dict) and '/**' in data:  # a trial's own params.yaml
@@ -335,15 +333,6 @@ def write_params(path: Path, params: dict[str, Any]) -> None:
         fh.write('# parameters of this trial, for every node: ros2 run <pkg> <exe> --ros-args '
                  f'--params-file {path.name}\n')
         fh.write(text)
-
-
-def trial_parameters_file(path: str | Path) -> dict[str, Any]:
-    """The ``ros__parameters`` of a trial's params.yaml."""
-    data = yaml.safe_load(Path(path).read_text(encoding='utf-8')) or {}
-    try:
-        return dict(data['/**']['ros__parameters'])
-    except (KeyError, TypeError):
-        raise ValueError(f'{path}: expected "/**: ros__parameters:" at the top') from None
 
 
 def experiment_parser() -> argparse.ArgumentParser:

@@ -67,12 +67,11 @@ def _trial_robot_params(path: str) -> tuple[str, float, str]:
     """
     if not path:
         return '', math.nan, ''
-    from swarm_analysis.core.live import robot_config
-    from swarm_analysis.launch_params import trial_parameters_file
+    from swarm_analysis.core.live import parameters_file, robot_config
 
     with open(path, encoding='utf-8') as fh:
         text = fh.read()
-    cfg = robot_config(trial_parameters_file(path))
+    cfg = robot_config(parameters_file(path))
     return cfg.strategy.strategy, float(cfg.strategy.eta), text
 
 

@@ -13,7 +13,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from swarm_robot.core.params import check, ParamSpec
+from swarm_robot.core.params import check, ParamSpec, yaml_problem
 
 
 def descriptor(spec: ParamSpec, read_only: bool = True) -> ParameterDescriptor:
@@ -179,10 +179,8 @@ def check_params_files(argv) -> None:
             raise ValueError(f'--params-file {path!r}: cannot read it: '
                              f'{exc.strerror or exc}') from None
         except yaml.YAMLError as exc:
-            mark = getattr(exc, 'problem_mark', None)
-            at = f' at line {mark.line + 1}' if mark else ''
-            raise ValueError(f'--params-file {path!r} is not valid YAML{at}: '
-                             f'{getattr(exc, "problem", None) or exc}') from None
+            raise ValueError(f'--params-file {path!r} is not valid YAML'
+                             f'{yaml_problem(exc)}') from None
         if not isinstance(data, dict):
             raise ValueError(f"--params-file {path!r}: expected a mapping like '/**: "
                              "ros__parameters: ...'")

@@ -24,8 +24,12 @@ RECORD_KEYS = ('seed', 'strategy', 'decision_time', 'accuracy', 'n_decided', 'n_
 
 def trial_parameters(trial_dir: str | Path) -> dict:
     """The ``ros__parameters`` of a live trial's params.yaml."""
-    path = Path(trial_dir) / 'params.yaml'
-    data = yaml.safe_load(path.read_text()) or {}
+    return parameters_file(Path(trial_dir) / 'params.yaml')
+
+
+def parameters_file(path: str | Path) -> dict:
+    """The ``ros__parameters`` of a trial's parameter file (``/**: ros__parameters:``)."""
+    data = yaml.safe_load(Path(path).read_text(encoding='utf-8')) or {}
     try:
         return dict(data['/**']['ros__parameters'])
     except (KeyError, TypeError):

@@ -551,6 +551,13 @@ def config_from_dict(d: dict[str, Any], base: RobotConfig | None = None) -> Robo
                           else getattr(base, g) for g in _GROUPS})
 
 
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """Where and what a YAML error is, on one line: ' at line 3: found ...'."""
+    mark = getattr(exc, 'problem_mark', None)
+    at = f' at line {mark.line + 1}' if mark is not None else ''
+    return f'{at}: ' + ' '.join(str(getattr(exc, 'problem', None) or exc).split())
+
+
 def load_config(path: str | Path, base: RobotConfig | None = None) -> RobotConfig:
     """Read a flat YAML mapping of parameters (see ``config_from_dict``)."""
     with open(path, encoding='utf-8') as fh:
