@@ -25,11 +25,12 @@ import shlex
 import sys
 
 from swarm_analysis.commands.progress import progress
-from swarm_analysis.commands.run import executor_from_args
+from swarm_analysis.commands.run import executor_from_args, spec_option
 from swarm_analysis.core import experiments as ex
 from swarm_analysis.core.executors import EXECUTORS
 from swarm_analysis.core.report import BUDGETS, run_pipeline
-from swarm_robot.core.params import PRESETS
+from swarm_analysis.node_params import T_END
+from swarm_robot.core.params import DT, PRESETS, SEED
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -50,15 +51,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument('--pso-evals', type=int, default=None, help='evaluations per particle')
     p.add_argument('--pso-extra-evals', type=int, default=None,
                    help='extra evaluations of the best share (rugbotsim variant)')
-    p.add_argument('--t-end', type=float, default=None, help='T_end, s (full: 1200)')
-    p.add_argument('--dt', type=float, default=None, help='simulation step, s (full: 0.05)')
+    spec_option(p, '--t-end', 't_end', T_END, None, 'full: 1200')
+    spec_option(p, '--dt', 'dt', DT, None, 'full: 0.05')
     p.add_argument('--presets', nargs='+', choices=PRESETS, default=list(PRESETS),
                    help='presets to run (default: paper rugbotsim)')
     p.add_argument('--params-from', choices=('pso', 'preset'), default='pso',
                    help='walk/decision parameters of the experiments: our PSO result '
                         "(default) or the preset's")
     p.add_argument('--no-cmaes', action='store_true', help='skip the CMA-ES comparison')
-    p.add_argument('--seed', type=int, default=1, help='seed of everything (default 1)')
+    spec_option(p, '--seed', 'seed', SEED, 1)
     p.add_argument('--resume', action='store_true',
                    help='continue the optimisations from their checkpoints')
     p.add_argument('--format', choices=ex.FORMATS, default='parquet',

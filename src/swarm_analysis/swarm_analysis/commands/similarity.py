@@ -26,6 +26,7 @@ import sys
 
 import yaml
 
+from swarm_analysis.commands.run import spec_option
 from swarm_analysis.core.realdata import concat, json_safe, load_records, write_records
 from swarm_analysis.core.similarity import (
     CALIBRATION_RUN,
@@ -33,6 +34,8 @@ from swarm_analysis.core.similarity import (
     plot_similarity,
     simulate_samples,
 )
+from swarm_analysis.node_params import T_END
+from swarm_robot.core.params import SEED
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -50,8 +53,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help='simulate the calibration runs with the batch engine')
     p.add_argument('--world', help='world.txt of the simulated arena (with --simulate)')
     p.add_argument('--trials', type=int, default=3, help='simulated trials (3)')
-    p.add_argument('--seed', type=int, default=0, help='seed of the simulated trials (0)')
-    p.add_argument('--t-end', type=float, default=1200.0, help='simulated run length, s (1200)')
+    spec_option(p, '--seed', 'seed', SEED, 0)
+    spec_option(p, '--t-end', 't_end', T_END, 1200.0)
     p.add_argument('--sensor', default='accelerometer', help='sensor model of the simulation')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='override a robot parameter of the simulated runs; repeat')
