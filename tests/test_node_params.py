@@ -32,11 +32,9 @@ BAD = [
     ('swarm_analysis', 'recorder', ['-p', 'storage:=zip'],
      "recorder: storage='zip' is not allowed"),
     ('swarm_sim', 'radio_bridge', ['-p', 'port:=/tmp/x', '-p', 'baudrate:=5'],
-     'radio_bridge: Invalid parameter value (5) for parameter. Reason: Parameter baudrate out '
-     'of range'),
+     'radio_bridge: baudrate=5 is out of range: must be in [1200, 1.2e7]'),
     ('swarm_sim', 'virtual_swarm', ['-p', 'pty_link:=/tmp/x', '-p', 'rtf:=-1.0'],
-     'virtual_swarm: Invalid parameter value (-1.0) for parameter. Reason: Parameter rtf out '
-     'of range'),
+     'virtual_swarm: rtf=-1 is out of range: must be in [0.1, 10]'),
     ('swarm_tracker', 'camera_node', ['-p', 'source:=tv'],
      "camera_node: error: source='tv' is not allowed"),
 ]
