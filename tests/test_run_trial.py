@@ -216,7 +216,7 @@ def test_rugbotsim_runs_the_robots_at_its_eta(tmp_path):
     assert result['eta'] == 1500.0 and result['strategy'] == 'soft'
     for i in (1, 2):
         log = (out / 'logs' / f'robot_{i}.log').read_text()
-        assert f'robot {i}: strategy=soft eta=1500 preset=rugbotsim' in log, log[-2000:]
+        assert f'robot {i} of 2: strategy=soft eta=1500 preset=rugbotsim' in log, log[-2000:]
 
 
 def test_params_cannot_silently_override_a_flag(tmp_path):

@@ -61,7 +61,6 @@ from swarm_sim.node_params import SIM_NODE_SPECS, TIME_SCALE, VIRTUAL_SWARM_SPEC
 
 FILL = SIM_NODE_SPECS['fill']
 RTF = SIM_NODE_SPECS['rtf']
-LIVE_SENSORS = SIM_NODE_SPECS['sensor'].choices
 DOMAIN = ParamSpec('int', 0, 101, description='ROS_DOMAIN_ID (0..101: the ids whose ports do '
                    'not collide with ephemeral ports on Linux)')
 
@@ -255,10 +254,12 @@ def trial(argv: list[str]) -> dict[str, str]:
     backend = args.backend or 'sim'
     if backend not in ('sim', 'bridge'):
         raise UsageError(f'--backend {backend!r} is not allowed: use sim or bridge')
-    sensor = args.sensor or 'ideal'
-    if sensor not in LIVE_SENSORS:
-        raise UsageError(f'--sensor {sensor!r} is not allowed: use ideal or accelerometer')
     bridge = backend == 'bridge'
+    sensor = args.sensor or 'ideal'
+    sensors = (VIRTUAL_SWARM_SPECS if bridge else SIM_NODE_SPECS)['sensor'].choices
+    if sensor not in sensors:
+        raise UsageError(f'--sensor {sensor!r} is not allowed with --backend {backend}: use '
+                         + ', '.join(sensors))
     rtf = _number('--rtf', args.rtf, TIME_SCALE if bridge else RTF)
     timeout = 1800 if args.timeout is None else _parse_text(
         '--timeout', args.timeout, ParamSpec('int', 1, 10**7), 'timeout')

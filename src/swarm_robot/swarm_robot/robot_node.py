@@ -36,7 +36,7 @@ Publications:
     /lockstep/ack (swarm_msgs/StepAck, reliable): lock-step only, one per step.
 Parameters (read-only; ranges are enforced):
     robot_id (int, 1..n_robots, required): this robot's id.
-    n_robots (int, 1..1000, default 5): robots in the trial (the opinions' senders).
+    n_robots (int, 1..250, default 5): robots in the trial (the opinions' senders).
     preset (string, 'paper' | 'rugbotsim', default 'paper'): defaults for everything below.
     seed (int, default 0): trial seed; the robot draws from the streams robot robot_id - 1 of
         trial 0 of this seed has in the batch engine (swarm_robot.core.rng seed layout).

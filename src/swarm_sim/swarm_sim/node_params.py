@@ -9,6 +9,7 @@ are the node's own. docs/parameters.md is generated from these specs.
 from __future__ import annotations
 
 from swarm_robot.core.params import ParamSpec, SEED
+from swarm_sim.core.live import ACCEL_MODELS
 from swarm_sim.core.world import WorldConfig
 
 _W = WorldConfig.SPECS
@@ -86,7 +87,10 @@ TIME_SCALE = ParamSpec('float', 0.1, 10.0, default=1.0, description='real-time f
                        'time_scale)')
 
 VIRTUAL_SWARM_SPECS: dict[str, ParamSpec] = {
-    **{k: SIM_NODE_SPECS[k] for k in ('n_robots', 'seed', 'fill', 'world_file', 'sensor', 'dt')},
+    **{k: SIM_NODE_SPECS[k] for k in ('n_robots', 'seed', 'fill', 'world_file', 'dt')},
+    'sensor': ParamSpec('choice', choices=ACCEL_MODELS, default='ideal', description='the '
+                        'accelerometer stream the virtual robots sense (swarm_sim.core.live): a '
+                        'clean vibration on vibrating tiles, or the accelerometer model'),
     'pty_link': ParamSpec('str', default='', description='path of the symlink to the pty '
                           '(required)'),
     'rtf': TIME_SCALE,
