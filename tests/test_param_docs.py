@@ -39,7 +39,10 @@ def test_a_table_row_shows_the_spec():
     rows = param_docs.tables()['sim_node'].splitlines()
     assert '| `n_robots` | int | 5 | [1, 250] |' in '\n'.join(rows)
     assert '| `lockstep` | bool | false | true \\| false |' in '\n'.join(rows)
-    assert "| `sensor` | string | `'ideal'` | `ideal` \\| `accelerometer` |" in '\n'.join(rows)
+    assert ("| `sensor` | string | `'ideal'` | `accelerometer` \\| `gamma` \\| `ideal` |"
+            in '\n'.join(rows))
+    assert ("| `sensor` | string | `'ideal'` | `ideal` \\| `accelerometer` |"
+            in param_docs.tables()['virtual_swarm'])
     radio = param_docs.tables()['radio']
     assert '| `range_m` | double | inf | (0, inf] |' in radio
 
