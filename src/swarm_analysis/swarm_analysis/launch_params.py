@@ -16,9 +16,10 @@ Resolution of the robots' and the trial's parameters, lowest first:
 2. the ``--params`` file: a flat mapping of robot parameter names (``swarm_robot.core.params``,
    e.g. the ``best_params.yaml`` that ``swarm-analysis pso`` writes, a full config dump), and
    optionally ``preset`` and the trial keys ``seed``, ``n_robots``, ``fill``, ``t_end``,
-   ``drop_prob``; or a trial's own ``params.yaml`` (``/**: ros__parameters:``);
+   ``drop_prob``, ``sensor``, ``lockstep``; or a trial's own ``params.yaml``
+   (``/**: ros__parameters:``);
 3. explicit flags (``--strategy``, ``--eta``, ``--seed``, ``--robots``, ``--fill``,
-   ``--t-end``, ``--loss``, ``--preset``).
+   ``--t-end``, ``--loss``, ``--sensor``, ``--lockstep``, ``--preset``).
 
 A key that a flag and the file both set to different values is an error that names both
 (``--eta 1500 conflicts with eta: 1000.0 in best_params.yaml``): nothing overrides silently.
@@ -66,10 +67,12 @@ DOMAIN = ParamSpec('int', 0, 101, description='ROS_DOMAIN_ID (0..101: the ids wh
 
 # the trial keys (not robot parameters) a --params file may hold, with their specs
 TRIAL_SPECS: dict[str, ParamSpec] = {
-    'seed': SEED, 'n_robots': N_ROBOTS, 'fill': FILL, 't_end': T_END, 'drop_prob': DROP_PROB}
+    'seed': SEED, 'n_robots': N_ROBOTS, 'fill': FILL, 't_end': T_END, 'drop_prob': DROP_PROB,
+    'sensor': SIM_NODE_SPECS['sensor'], 'lockstep': SIM_NODE_SPECS['lockstep']}
 # flag -> the key it sets
 FLAG_KEYS = {'--preset': 'preset', '--strategy': 'strategy', '--eta': 'eta', '--seed': 'seed',
-             '--robots': 'n_robots', '--fill': 'fill', '--t-end': 't_end', '--loss': 'drop_prob'}
+             '--robots': 'n_robots', '--fill': 'fill', '--t-end': 't_end', '--loss': 'drop_prob',
+             '--sensor': 'sensor', '--lockstep': 'lockstep'}
 PRESET = ParamSpec('choice', choices=PRESETS, default='paper',
                    description='robot parameter preset')
 # keys of a trial's own params.yaml that are neither robot nor trial parameters
@@ -152,7 +155,7 @@ def resolve(flags: dict[str, tuple[str, Any]], file_values: dict[str, Any],
     for key, (text, value) in flags.items():
         if key in file_values and file_values[key] != value:
             flag = next(f for f, k in FLAG_KEYS.items() if k == key)
-            raise UsageError(f'{flag} {text} conflicts with {key}: '
+            raise UsageError(f'{flag} {text}'.strip() + f' conflicts with {key}: '
                              f'{_show(file_values[key])} in {file_name}')
     merged = dict(file_values)
     merged.update({key: value for key, (_, value) in flags.items()})
@@ -225,7 +228,10 @@ def _flag_values(args: argparse.Namespace, parser_flags) -> dict[str, tuple[str,
         key = FLAG_KEYS[flag]
         text = getattr(args, key if flag not in ('--robots', '--t-end', '--loss') else
                        {'--robots': 'robots', '--t-end': 't_end', '--loss': 'loss'}[flag])
-        if text is not None:
+        if flag == '--lockstep':  # a switch: given or not
+            if text:
+                out[key] = ('', True)
+        elif text is not None:
             out[key] = (text, _parse_text(flag, text, _spec_of(key), key))
     return out
 
@@ -243,7 +249,7 @@ def trial(argv: list[str]) -> dict[str, str]:
     if args.help:
         return {'HELP': p.format_help()}
     flags = _flag_values(args, ('--preset', '--strategy', '--eta', '--seed', '--robots',
-                                '--fill', '--t-end', '--loss'))
+                                '--fill', '--t-end', '--loss', '--sensor', '--lockstep'))
     file_values = read_params_file(args.params) if args.params else {}
     params = resolve(flags, file_values, os.path.basename(args.params or ''))
     for key, flag in (('fill', '--fill F'), ('seed', '--seed S'), ('n_robots', '--robots N')):
@@ -255,10 +261,11 @@ def trial(argv: list[str]) -> dict[str, str]:
     if backend not in ('sim', 'bridge'):
         raise UsageError(f'--backend {backend!r} is not allowed: use sim or bridge')
     bridge = backend == 'bridge'
-    sensor = args.sensor or 'ideal'
+    sensor = params.setdefault('sensor', 'ideal')
+    lockstep = params.setdefault('lockstep', False)
     sensors = (VIRTUAL_SWARM_SPECS if bridge else SIM_NODE_SPECS)['sensor'].choices
     if sensor not in sensors:
-        raise UsageError(f'--sensor {sensor!r} is not allowed with --backend {backend}: use '
+        raise UsageError(f'sensor {sensor!r} is not allowed with --backend {backend}: use '
                          + ', '.join(sensors))
     rtf = _number('--rtf', args.rtf, TIME_SCALE if bridge else RTF)
     timeout = 1800 if args.timeout is None else _parse_text(
@@ -270,7 +277,7 @@ def trial(argv: list[str]) -> dict[str, str]:
     if args.camera and bridge:
         raise UsageError('--camera needs --backend sim (sim_node renders the frames)')
     if bridge:
-        if args.lockstep:
+        if lockstep:
             raise UsageError('--lockstep needs --backend sim (the bridge runs in real time)')
         if args.world and not os.path.isfile(args.world):
             raise UsageError(f'--world {args.world!r}: no such file')
@@ -296,6 +303,8 @@ def trial(argv: list[str]) -> dict[str, str]:
         raise UsageError(f'--out {args.out!r}: cannot create it: {exc.strerror}') from None
     out = out.resolve()
     param_file = out / 'params.yaml'
+    # the sim's sensor model and lock-step are in the file too: the robots step on the sim's
+    # StepSync in lock-step, and live-vs-batch's twin uses the same sensor model
     write_params(param_file, params)
     n = int(params['n_robots'])
     return {
@@ -303,7 +312,7 @@ def trial(argv: list[str]) -> dict[str, str]:
         'FILL': repr(float(params['fill'])), 'ROBOTS': str(n),
         'STRATEGY': params['strategy'], 'ETA': repr(params['eta']),
         'T_END': repr(float(params['t_end'])), 'RTF': repr(float(rtf)),
-        'SENSOR': sensor, 'LOCKSTEP': _bool(args.lockstep), 'BACKEND': backend,
+        'SENSOR': sensor, 'LOCKSTEP': _bool(lockstep), 'BACKEND': backend,
         'RECORD': _bool(not args.no_record), 'RECORD_SENSORS': _bool(args.record_sensors),
         'DOMAIN': domain, 'TIMEOUT': str(timeout), 'CAMERA': _bool(args.camera),
         'PORT': args.port or '', 'WORLD': args.world or '', 'RADIO_LOSS': repr(radio_loss),
@@ -376,7 +385,8 @@ def experiment(argv: list[str]) -> dict[str, str]:
                              + {'strategy': '--strategies', 'out': '--out'}.get(name,
                                                                                 f'--{name}'))
     file_values = read_params_file(targs.params) if targs.params else {}
-    base = _flag_values(targs, ('--preset', '--eta', '--t-end', '--loss'))
+    base = _flag_values(targs, ('--preset', '--eta', '--t-end', '--loss', '--sensor',
+                                '--lockstep'))
     for s in strategies:
         flags = dict(base, strategy=(s, s), seed=(str(seed), seed),
                      n_robots=(str(robots), robots), fill=(str(fill), fill))
@@ -391,14 +401,13 @@ def flag_table() -> str:
     lines = ['| option | sets | default | allowed | description |', '|---|---|---|---|---|']
     default = {'preset': "`'paper'`", 'strategy': "the preset's", 'eta': "the preset's",
                'seed': 'required', 'n_robots': 'required', 'fill': 'required',
-               't_end': '1200', 'drop_prob': '0'}
+               't_end': '1200', 'drop_prob': '0', 'sensor': "`'ideal'`", 'lockstep': 'false'}
     for flag, key in FLAG_KEYS.items():
         spec = _spec_of(key)
         lines.append(f'| `{flag}` | `{key}` | {default[key]} | {allowed_text(spec)} | '
                      f'{spec.description} |')
     extra = (('--rtf', RTF, "sim_node `rtf`; with --backend bridge the virtual robots' and "
               "the bridge's `time_scale`, " + allowed_text(TIME_SCALE)),
-             ('--sensor', SIM_NODE_SPECS['sensor'], 'sim_node `sensor`'),
              ('--radio-loss', VIRTUAL_SWARM_SPECS['radio_loss'], 'virtual_swarm `radio_loss`'))
     for flag, spec, sets in extra:
         lines.append(f'| `{flag}` | {sets} | {value_text(spec.default)} | {allowed_text(spec)} | '

@@ -32,6 +32,7 @@ def test_the_preset_supplies_every_robot_value(tmp_path):
     assert {k: p[k] for k in rug} == rug
     assert p['use_sim_time'] is True and p['seed'] == 3 and p['n_robots'] == 2
     assert p['fill'] == 0.48 and p['t_end'] == 1200.0 and p['drop_prob'] == 0.0
+    assert p['sensor'] == 'ideal' and p['lockstep'] is False
     _, p = run(tmp_path, name='paper')
     assert p['eta'] == 1000.0 and p['preset'] == 'paper'
 
@@ -88,6 +89,21 @@ def test_trial_keys_in_the_file_conflict_too(tmp_path):
                                             r'paper in p.yaml$'):
         lp.trial(['--seed', '1', '--robots', '2', '--preset', 'rugbotsim', '--params', str(f),
                   '--out', str(tmp_path / 'x')])
+
+
+def test_sensor_and_lockstep_are_trial_keys(tmp_path):
+    _, p = run(tmp_path, '--sensor', 'gamma', '--lockstep')
+    assert p['sensor'] == 'gamma' and p['lockstep'] is True
+    f = tmp_path / 'p.yaml'
+    f.write_text('lockstep: false\nsensor: accelerometer\n')
+    with pytest.raises(lp.UsageError, match=r'^--lockstep conflicts with lockstep: false in '
+                                            r'p.yaml$'):
+        run(tmp_path, '--params', str(f), '--lockstep', name='x')
+    values, p = run(tmp_path, '--params', str(f), name='y')
+    assert p['sensor'] == 'accelerometer' and values['SENSOR'] == 'accelerometer'
+    with pytest.raises(lp.UsageError, match="sensor 'gamma' is not allowed with --backend "
+                                            'bridge: use ideal, accelerometer'):
+        run(tmp_path, '--sensor', 'gamma', '--backend', 'bridge', name='z')
 
 
 def test_a_trials_own_params_yaml_is_a_params_file(tmp_path):
