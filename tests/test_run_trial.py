@@ -235,9 +235,9 @@ def test_params_cannot_silently_override_a_flag(tmp_path):
 
 @pytest.mark.parametrize('script', ['run_trial.sh', 'run_experiment.sh'])
 @pytest.mark.parametrize('option', ['--fill', '--seed', '--out', '--robots'])
-def test_an_option_without_its_value_is_an_error_not_a_hang(script, option):
+def test_an_option_without_its_value_is_an_error_not_a_hang(tmp_path, script, option):
     args = {'run_trial.sh': ['--fill', '0.5', '--seed', '1', '--robots', '2', '--out',
-                             '/tmp/never'],
+                             str(tmp_path / 'never')],
             'run_experiment.sh': ['--trials', '1']}[script]
     r = subprocess.run(['bash', str(ROOT / 'scripts' / script), *args, option],
                        capture_output=True, text=True, timeout=60)
