@@ -218,6 +218,10 @@ def trial_parser() -> argparse.ArgumentParser:
                    'pattern sim_node draws from --seed and --fill)')
     p.add_argument('--radio-loss', dest='radio_loss', help='bridge backend, virtual robots: '
                    'per-attempt radio loss probability (default 0)')
+    p.add_argument('--dashboard', action='store_true', help='serve the live view of the '
+                   'trial on http://127.0.0.1:8080/ (the dashboard node)')
+    p.add_argument('--dashboard-port', dest='dashboard_port', help="the page's port (implies "
+                   '--dashboard; 0 = any free port)')
     p.add_argument('-h', '--help', action='store_true', help='show this help')
     return p
 
@@ -292,6 +296,12 @@ def trial(argv: list[str]) -> dict[str, str]:
                                  'run in real time (1)')
     elif args.port or args.world or args.radio_loss is not None:
         raise UsageError('--port, --world and --radio-loss need --backend bridge')
+    http_port = -1  # the dashboard node serves no page
+    if args.dashboard_port is not None:
+        http_port = _parse_text('--dashboard-port', args.dashboard_port,
+                                ParamSpec('int', 0, 65535), 'dashboard_port')
+    elif args.dashboard:
+        http_port = 8080
     if not args.out:
         raise UsageError('--out DIR is required')
     out = Path(args.out)
@@ -315,7 +325,7 @@ def trial(argv: list[str]) -> dict[str, str]:
         'SENSOR': sensor, 'LOCKSTEP': _bool(lockstep), 'BACKEND': backend,
         'RECORD': _bool(not args.no_record), 'RECORD_SENSORS': _bool(args.record_sensors),
         'DOMAIN': domain, 'TIMEOUT': str(timeout), 'CAMERA': _bool(args.camera),
-        'PORT': args.port or '', 'WORLD': args.world or '', 'RADIO_LOSS': repr(radio_loss),
+        'HTTP_PORT': str(http_port), 'PORT': args.port or '', 'WORLD': args.world or '', 'RADIO_LOSS': repr(radio_loss),
         # the sim waits for every process to come up (about 3 s each on this machine kind)
         'WAIT_FOR_ROBOTS_S': repr(30.0 + 3.0 * n),
         # the sim stops a second past t_end (the monitor ends the trial at t_end)
