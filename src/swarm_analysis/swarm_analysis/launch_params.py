@@ -325,7 +325,8 @@ def trial(argv: list[str]) -> dict[str, str]:
         'SENSOR': sensor, 'LOCKSTEP': _bool(lockstep), 'BACKEND': backend,
         'RECORD': _bool(not args.no_record), 'RECORD_SENSORS': _bool(args.record_sensors),
         'DOMAIN': domain, 'TIMEOUT': str(timeout), 'CAMERA': _bool(args.camera),
-        'HTTP_PORT': str(http_port), 'PORT': args.port or '', 'WORLD': args.world or '', 'RADIO_LOSS': repr(radio_loss),
+        'HTTP_PORT': str(http_port), 'PORT': args.port or '', 'WORLD': args.world or '',
+        'RADIO_LOSS': repr(radio_loss),
         # the sim waits for every process to come up (about 3 s each on this machine kind)
         'WAIT_FOR_ROBOTS_S': repr(30.0 + 3.0 * n),
         # the sim stops a second past t_end (the monitor ends the trial at t_end)
