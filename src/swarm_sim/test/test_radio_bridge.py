@@ -181,7 +181,10 @@ def test_raw_frame_record_replays_to_the_published_chunks(stack):
         a, b = live[q], replayed[q]
         assert list(a.az) == list(b.az)
         stamp = a.header.stamp.sec + 1e-9 * a.header.stamp.nanosec
-        assert abs(stamp - b.t_first) < 2e-4
+        # the stamp is the clock fit's estimate from arrival times, which the bridge takes a
+        # moment apart from the record's stamp: on a busy machine they differ by a fraction of
+        # a millisecond (0.25 ms seen at load 17); well below one sample period (2.9 ms)
+        assert abs(stamp - b.t_first) < 1e-3
 
 
 def test_unplug_replug_recovers_and_loses_nothing_already_read(stack):
