@@ -15,7 +15,9 @@ Publications:
 Parameters (all read-only):
     robot_ids (int[], default [1, 2, 3, 4, 5]): the robots of the trial, 1..65535.
     t_end (double, default 1200.0): trial time limit, s of sim time, (0, 1e6].
-    lost_timeout_s (double, default 5.0): wall s without a state before a robot is lost.
+    lost_timeout_s (double, default 5.0): wall s without a state before a robot is lost (and
+        the clock ran at least LOST_SIM_S = 3 s of sim time, three of a robot's state periods,
+        since its last state).
     startup_timeout_s (double, default 120.0): wall s to wait for /clock to start.
     stall_timeout_s (double, default 20.0): wall s without /clock progress, once it ran,
         before giving up.
@@ -51,6 +53,8 @@ from swarm_msgs.msg import Arena, RobotState, TrialResult
 from swarm_robot import qos
 from swarm_robot.core.metrics import trial_metrics
 from swarm_robot.node_utils import declare, run_node, spin
+
+LOST_SIM_S = 3.0  # sim s the clock must have run since a silent robot's last state
 
 EXIT_OK, EXIT_LOST, EXIT_STALLED = 0, 1, 3
 
@@ -102,6 +106,7 @@ class TrialMonitor(Node):
 
         self.states: dict[int, RobotState] = {}
         self.last_heard: dict[int, float] = {}
+        self.heard_sim: dict[int, float] = {}   # sim time of each robot's last state
         self.lost: set[int] = set()
         self.fill: float | None = None
         self.arena_seed = 0
@@ -139,6 +144,7 @@ class TrialMonitor(Node):
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         self.beliefs.setdefault(rid, []).append((stamp, float(msg.belief)))
         self.last_heard[rid] = time.monotonic()
+        self.heard_sim[rid] = self.sim_now()
         if before is not None and (msg.accel_chunks_lost > before.accel_chunks_lost
                                    or msg.samples_missed > before.samples_missed):
             self.get_logger().warning(
@@ -175,9 +181,14 @@ class TrialMonitor(Node):
         # a robot can only be lost once the clock runs (the sim starts it when every robot is
         # up); one never heard counts from then, not from this node's start
         running_since = self._clock_start[1] if self._clock_start is not None else wall
+        since_sim = self._clock_start[0] if self._clock_start is not None else now
         for rid in self.robot_ids:
             heard = max(self.last_heard.get(rid, running_since), running_since)
-            if rid not in self.lost and wall - heard > self.lost_timeout_s and now > 0:
+            # silent while the clock ran on: a robot waited for (a lock-step sim holding the
+            # clock) is not lost, the sim is stalled (stall_timeout_s)
+            ran = now - max(self.heard_sim.get(rid, since_sim), since_sim)
+            if (rid not in self.lost and wall - heard > self.lost_timeout_s and now > 0
+                    and ran > LOST_SIM_S):
                 self.lost.add(rid)
                 self.get_logger().error(
                     f'robot {rid} lost: no state for {wall - heard:.1f} s of wall time')

@@ -61,7 +61,7 @@ import math
 import sys
 
 from geometry_msgs.msg import Twist
-from rclpy.clock import ClockChange, JumpThreshold
+from rclpy.clock import Clock, ClockChange, ClockType, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -133,6 +133,10 @@ class RobotNode(Node):
         if self.lockstep:
             self.ack_pub = self.create_publisher(StepAck, '/lockstep/ack', qos.STATE)
             self.create_subscription(StepSync, '/sim/step', self._on_sync, qos.STATE)
+            self._matched = False
+            # until every robot has matched (a wall-clock timer: no input may come meanwhile)
+            self._match_timer = self.create_timer(
+                0.05, self._check_matched, clock=Clock(clock_type=ClockType.STEADY_TIME))
         elif self.get_parameter('use_sim_time').value:
             # on sim time the control period is counted on the clock's own updates (a jump
             # callback of the node's clock, run by the /clock subscription rclpy's TimeSource
@@ -202,6 +206,12 @@ class RobotNode(Node):
 
     # lock-step ------------------------------------------------------------------------------
 
+    def _check_matched(self):
+        if self._matched:
+            self._match_timer.cancel()
+            return
+        self._try_step()
+
     def _on_sync(self, msg: StepSync):
         now = self._on_grid(msg.stamp.sec + msg.stamp.nanosec * 1e-9)
         if self.robot.last_step is not None and now <= self.robot.last_step + 1e-9:
@@ -213,6 +223,12 @@ class RobotNode(Node):
         if self._sync is None:
             return
         now, sent = self._sync
+        if not self._matched:
+            # an opinion sent before every robot's reader has matched this robot's writer
+            # would never reach them (reliable, volatile): the first step waits for that
+            self._matched = self.opinion_pub.get_subscription_count() >= self.robot.n_robots
+            if not self._matched:
+                return
         if not self.robot.ready(now, sent):
             return
         self._sync = None
