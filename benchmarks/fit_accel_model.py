@@ -55,7 +55,7 @@ from swarm_robot.core.vibration import magnitude, rms_energy
 from swarm_sim.core import sensors
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_DATA = Path('/work/shared/data/real-calibration')
+DEFAULT_DATA = ROOT / 'data' / 'real-calibration'
 YAML_PATH = ROOT / 'src/swarm_sim/swarm_sim/core/accel_model.yaml'
 DOC_PATH = ROOT / 'docs/sensor-model.md'
 BEGIN, END = '<!-- fit-results:begin -->', '<!-- fit-results:end -->'

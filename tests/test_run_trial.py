@@ -111,15 +111,17 @@ def test_result_json_matches_the_trial_result_in_the_bag(trial):
     assert res.fill == pytest.approx(arena.fill) and sum(arena.vibrating) == 12
 
 
-def test_bad_arguments_are_named():
+def test_bad_arguments_are_named(tmp_path):
+    never = tmp_path / 'never'
     r = subprocess.run(['bash', str(SCRIPT), '--strategy', 'bold', '--fill', '0.5', '--seed',
-                        '1', '--robots', '5', '--out', '/tmp/never'], capture_output=True,
+                        '1', '--robots', '5', '--out', str(never)], capture_output=True,
                        text=True, timeout=30)
     assert r.returncode == 2 and "--strategy 'bold' is not allowed" in r.stderr
     r = subprocess.run(['bash', str(SCRIPT), '--strategy', 'none', '--fill', '1.5', '--seed',
-                        '1', '--robots', '5', '--out', '/tmp/never'], capture_output=True,
+                        '1', '--robots', '5', '--out', str(never)], capture_output=True,
                        text=True, timeout=30)
     assert r.returncode == 2 and "--fill '1.5'" in r.stderr
+    assert not never.exists()
 
 
 def test_killing_a_robot_ends_the_trial_with_a_clear_error(tmp_path):

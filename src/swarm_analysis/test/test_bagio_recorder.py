@@ -2,22 +2,20 @@
 
 import time
 
+from builtin_interfaces.msg import Time
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+import yaml
 
-rclpy = pytest.importorskip('rclpy')
-
-from builtin_interfaces.msg import Time  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-import yaml  # noqa: E402
-
-from swarm_analysis import recorder  # noqa: E402
-from swarm_analysis.core import bagio  # noqa: E402
-from swarm_msgs.msg import Arena, Opinion  # noqa: E402
+from swarm_analysis import recorder
+from swarm_analysis.core import bagio
+from swarm_msgs.msg import Arena, Opinion
 
 pytestmark = pytest.mark.ros
 

@@ -1,7 +1,6 @@
 """Tests of theta_E calibration (swarm_analysis.core.calibration, calibrate-threshold)."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -19,10 +18,10 @@ from swarm_analysis.core.calibration import (
     theta_min_fill_error,
     threshold_grid,
 )
+from swarm_analysis.core.data import real_calibration_dir
 from swarm_analysis.core.realdata import SampleRecords, write_records
 
-DATA = Path('/work/shared/data/real-calibration')
-HAVE_DATA = (DATA / 'CAL_1.csv').exists()
+DATA = real_calibration_dir()
 
 
 def real_samples():
@@ -39,7 +38,6 @@ def real_samples():
     return df, world
 
 
-@pytest.mark.skipif(not HAVE_DATA, reason='real data not present')
 def test_row_convention_separates_energies_only_one_way():
     """README: rows from the largest-y edge separate the tile types; rows from y = 0 do not."""
     df, world = real_samples()
@@ -173,7 +171,6 @@ def test_cli_planted_threshold(tmp_path, capsys):
                  str(wfile)]) == 2
 
 
-@pytest.mark.skipif(not HAVE_DATA, reason='real data not present')
 def test_cli_real_runs(capsys):
     """On CAL_1 + CAL_2 the reported thetas are the grid optima, checked with pandas counts."""
     assert main(['calibrate-threshold', '--data', str(DATA / 'CAL_1.csv'), '--data',

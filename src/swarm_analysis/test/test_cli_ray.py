@@ -7,14 +7,13 @@ fixture) and shut down at the end.
 import json
 
 import pytest
+import ray
 
 from swarm_analysis.cli import main
 from swarm_analysis.core import experiments as ex
 from swarm_analysis.core.executors import evaluate_many, LocalExecutor, RayExecutor
 
 pytestmark = pytest.mark.slow
-
-ray = pytest.importorskip('ray')
 
 
 @pytest.fixture(scope='session')

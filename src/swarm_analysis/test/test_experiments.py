@@ -11,7 +11,6 @@ from swarm_analysis.core import experiments as ex
 from swarm_analysis.core import pso
 from swarm_analysis.core.executors import (
     _plan,
-    engine_takes_config_list,
     EvalRequest,
     evaluate,
     InlineExecutor,
@@ -214,8 +213,6 @@ def test_evaluate_groups_configs_and_keeps_order():
     assert json.dumps(got) == json.dumps(want)
 
 
-@pytest.mark.skipif(not engine_takes_config_list(),
-                    reason='run_batch takes one RobotConfig per batch (old engine)')
 def test_one_batch_with_per_trial_configs_equals_grouped_batches():
     c1 = preset('paper')
     c2 = ex.Setting(strategy='soft', overrides={'theta_o': 60, 'tau_ms': 1500.0}).robot_config()

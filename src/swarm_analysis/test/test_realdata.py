@@ -1,10 +1,12 @@
 """Tests of swarm_analysis.core.realdata (record type, readers)."""
 
+import hashlib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from swarm_analysis.core.data import real_calibration_dir, repo_root
 from swarm_analysis.core.realdata import (
     concat,
     json_safe,
@@ -17,7 +19,7 @@ from swarm_analysis.core.realdata import (
     write_records,
 )
 
-DATA = Path('/work/shared/data/real-calibration')
+DATA = real_calibration_dir()
 
 HEADER = (',Timestamp,ROV Number,Marker ID,X Meter,Y Meter,Energy,Alpha,Beta,Belief,d_f,'
           'Swarm Send,Swarm Recv,Collision Time,Sense Time\n')
@@ -119,7 +121,32 @@ def test_json_safe():
     assert d == {'a': None, 'b': [None, 3], 'c': [1.5]}
 
 
-@pytest.mark.skipif(not (DATA / 'CAL_1.csv').exists(), reason='real data not present')
+# sizes and sha256 of the upstream files (data/real-calibration/README.md)
+RECORDED = {
+    'CAL_1.csv': (2874768, '20841edb003f9f87dd639ff7202d4fdbc5fba9cc6c8f9cf522f2a0cfec0bf77e'),
+    'CAL_2.csv': (2873715, '59f1463d7c0a7510b8b215c529dafd845d54960d0f48868091560a63b1a007da'),
+    'world.txt': (53, '9fc6f7851ca22376d777e8c1612967fe05306dce71e0b3482ac401572c75708e'),
+}
+
+
+def test_real_calibration_files_are_the_recorded_ones():
+    assert DATA == real_calibration_dir()
+    assert DATA.relative_to(repo_root()) == Path('data/real-calibration')
+    for name, (size, digest) in RECORDED.items():
+        blob = (DATA / name).read_bytes()
+        assert (len(blob), hashlib.sha256(blob).hexdigest()) == (size, digest), name
+    readme = (DATA / 'README.md').read_text()
+    assert 'ThiemenSiemensmaRUG/RugBotSim' in readme and 'd6c9bae' in readme
+    assert '## Licence' in readme
+
+
+def test_missing_real_data_is_an_error_naming_the_files(tmp_path, monkeypatch):
+    (tmp_path / 'CAL_1.csv').write_text('')
+    monkeypatch.setenv('SWARM_REAL_CALIBRATION_DIR', str(tmp_path))
+    with pytest.raises(FileNotFoundError, match=r'CAL_2\.csv, world\.txt not in'):
+        real_calibration_dir()
+
+
 def test_real_files_read():
     w = read_world(DATA / 'world.txt')
     assert w.sum() == 12

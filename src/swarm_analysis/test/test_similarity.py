@@ -1,12 +1,13 @@
 """Tests of the sim-vs-real similarity measures (swarm_analysis.core.similarity, CLI)."""
 
 import json
-from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from swarm_analysis.cli import main
+from swarm_analysis.core.data import real_calibration_dir
 from swarm_analysis.core.realdata import load_records, read_real_csv, SampleRecords, write_records
 from swarm_analysis.core.similarity import (
     bin_edges,
@@ -17,7 +18,7 @@ from swarm_analysis.core.similarity import (
     tile_distribution,
 )
 
-DATA = Path('/work/shared/data/real-calibration')
+DATA = real_calibration_dir()
 
 
 def walk_records(seed, n_robots=5, n=300, run_names=('a',)):
@@ -129,11 +130,41 @@ def test_cli_simulate_calibration_runs(tmp_path, capsys):
     assert set(np.unique(sim.obs)) <= {0, 1}
 
 
-@pytest.mark.skipif(not (DATA / 'CAL_1.csv').exists(), reason='real data not present')
-def test_real_run_against_itself():
-    rec = read_real_csv(DATA / 'CAL_1.csv')
-    res = compare(rec, rec)
-    assert (res.r_tiles, res.r_time, res.r_dist) == pytest.approx((1.0, 1.0, 1.0))
+def _pandas_side(path):
+    """Tile shares, gap and wall-distance histograms of one real run, with pandas and numpy."""
+    df = pd.read_csv(path, na_values=['None'])
+    df = df[df['Energy'].notna()].sort_values(['ROV Number', 'Timestamp'], kind='stable')
+    x, y = df['X Meter'].to_numpy(), df['Y Meter'].to_numpy()
+    col = np.clip(np.floor(x / 0.2), 0, 4).astype(int)
+    row = 4 - np.clip(np.floor(y / 0.2), 0, 4).astype(int)
+    tiles = np.bincount(row * 5 + col, minlength=25) / len(df)
+    g = df.groupby('ROV Number')
+    dt = g['Timestamp'].diff().dropna().to_numpy()
+    dd = np.hypot(g['X Meter'].diff(), g['Y Meter'].diff()).dropna().to_numpy()
+    wall = np.minimum.reduce([x, 1 - x, y, 1 - y])
+
+    def hist(v, n, per_unit):
+        # edges i / per_unit: correctly rounded, so a value on an edge falls as decimals say
+        return np.histogram(v, bins=np.arange(n + 1) / per_unit)[0] / v.size
+
+    # 0.5 s bins to 15 s, 0.01 m bins to 0.30 m, 0.025 m bins to 0.5 m
+    return tiles, hist(dt, 30, 2), hist(dd, 30, 100), hist(wall, 20, 40), dt.size
+
+
+def test_two_real_runs_compared_as_pandas_and_numpy_compute_it():
+    """CAL_1 vs CAL_2: each r equals Pearson's r (numpy corrcoef) of histograms made by pandas.
+
+    The values are the documented ones (module docstring): tile shares uncorrelated between two
+    real runs (|r| < 0.1, counting noise on a near-uniform share), the gap and wall-distance
+    histograms strongly correlated (r > 0.9).
+    """
+    res = compare(read_real_csv(DATA / 'CAL_1.csv'), read_real_csv(DATA / 'CAL_2.csv'))
+    one, two = _pandas_side(DATA / 'CAL_1.csv'), _pandas_side(DATA / 'CAL_2.csv')
+    want = [np.corrcoef(a, b)[0, 1] for a, b in zip(one[:4], two[:4])]
+    assert [res.r_tiles, res.r_time, res.r_dist, res.r_wall] == pytest.approx(want, abs=1e-9)
+    assert res.counts['gaps_real'] == one[4] and res.counts['gaps_sim'] == two[4]
+    assert abs(res.r_tiles) < 0.1
+    assert res.r_time > 0.9 and res.r_wall > 0.9
     # >= 99 % of the real gaps lie inside the default histogram ranges
     c = res.counts
     assert c['time_outside_real'] <= 0.01 * c['gaps_real']

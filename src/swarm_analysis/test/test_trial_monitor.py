@@ -1,13 +1,12 @@
 """trial_monitor in-process: the warning when a robot starts losing sensor data."""
 
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.parameter import Parameter
 
-rclpy = pytest.importorskip('rclpy')
-from rclpy.context import Context  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-
-from swarm_analysis.trial_monitor import TrialMonitor  # noqa: E402
-from swarm_msgs.msg import RobotState  # noqa: E402
+from swarm_analysis.trial_monitor import TrialMonitor
+from swarm_msgs.msg import RobotState
 
 pytestmark = pytest.mark.ros
 

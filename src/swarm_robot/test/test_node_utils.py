@@ -3,12 +3,11 @@
 import time
 
 import pytest
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
 
-rclpy = pytest.importorskip('rclpy')
-from rclpy.clock import Clock, ClockType  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-
-from swarm_robot.node_utils import make_executor, spin, to_time  # noqa: E402
+from swarm_robot.node_utils import make_executor, spin, to_time
 
 pytestmark = pytest.mark.ros
 

@@ -1,14 +1,13 @@
 """Node tier: the demo talker and listener on a private rclpy Context, in one process."""
 
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
 
-rclpy = pytest.importorskip('rclpy')
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-
-from swarm_robot.opinion_listener import OpinionListener  # noqa: E402
-from swarm_robot.opinion_talker import opinion_values, OpinionTalker  # noqa: E402
+from swarm_robot.opinion_listener import OpinionListener
+from swarm_robot.opinion_talker import opinion_values, OpinionTalker
 
 pytestmark = pytest.mark.ros
 

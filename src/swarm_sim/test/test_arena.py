@@ -1,11 +1,11 @@
 """Arena geometry, patterns and the authors' pattern-difficulty measures."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from swarm_analysis.core.data import real_calibration_dir
 from swarm_sim.core.arena import (
     ArenaParams,
     cluster_sizes,
@@ -19,7 +19,7 @@ from swarm_sim.core.arena import (
     tile_index,
 )
 
-WORLD_TXT = Path('/work/shared/data/real-calibration/world.txt')
+WORLD_TXT = real_calibration_dir() / 'world.txt'
 
 
 def test_tile_index_follows_world_txt_convention():
@@ -40,7 +40,6 @@ def test_arena_params_three_ways_and_validation():
         ArenaParams(1.0, 0)
 
 
-@pytest.mark.skipif(not WORLD_TXT.exists(), reason='shared data not present')
 def test_load_real_world_file():
     p = load_world(WORLD_TXT)
     assert p.shape == (5, 5) and p.sum() == 12 and fill_ratio(p) == pytest.approx(0.48)

@@ -5,11 +5,10 @@ import threading
 import time
 
 import pytest
+import serial
 
-serial = pytest.importorskip('serial')
-
-from swarm_sim.core import gateway as G  # noqa: E402
-from swarm_sim.core import protocol as P  # noqa: E402
+from swarm_sim.core import gateway as G
+from swarm_sim.core import protocol as P
 
 
 def read_frames(port, seconds, dec, until=None):

@@ -6,22 +6,20 @@ import os
 import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Range
 
-rclpy = pytest.importorskip('rclpy')
-pytest.importorskip('serial')
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import Twist  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import qos_profile_sensor_data  # noqa: E402
-from sensor_msgs.msg import Range  # noqa: E402
-
-from swarm_msgs.msg import AccelChunk, RadioFrame  # noqa: E402
-from swarm_sim.core import gateway as G  # noqa: E402
-from swarm_sim.core import protocol as P  # noqa: E402
-from swarm_sim.radio_bridge import RadioBridge, RAW_FRAMES  # noqa: E402
+from swarm_msgs.msg import AccelChunk, RadioFrame
+from swarm_sim.core import gateway as G
+from swarm_sim.core import protocol as P
+from swarm_sim.radio_bridge import RadioBridge, RAW_FRAMES
 
 pytestmark = pytest.mark.ros
 G0 = 9.80665

@@ -1,11 +1,11 @@
 """Tests of swarm_sim.core.sensors (ideal, gamma, accelerometer; raw stream)."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import stats
 
+from swarm_analysis.core.data import real_calibration_dir
 from swarm_robot.core.params import SensingParams
 from swarm_robot.core.rng import Streams
 from swarm_robot.core.vibration import magnitude, rms_energy
@@ -19,7 +19,7 @@ from swarm_sim.core.sensors import (
     tile_of,
 )
 
-DATA = Path('/work/shared/data/real-calibration')
+DATA = real_calibration_dir()
 
 # the real arena's world.txt, written out by hand as [row, col] (row 0 at the largest y)
 WORLD = np.array([[0, 1, 0, 1, 0],
@@ -213,7 +213,6 @@ def test_fitted_model_separates_and_is_ambiguous_at_edges():
     assert 0.2 < edge < 0.7
 
 
-@pytest.mark.skipif(not (DATA / 'CAL_1.csv').exists(), reason='real data not present')
 def test_fitted_model_close_to_real_energies():
     """KS of simulated vs real energies per tile type, at the real sample positions."""
     import pandas as pd

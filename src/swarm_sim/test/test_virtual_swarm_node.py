@@ -9,20 +9,19 @@ import threading
 import time
 
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+import serial
 
-rclpy = pytest.importorskip('rclpy')
-serial = pytest.importorskip('serial')
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import qos_profile_sensor_data  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-
-from swarm_msgs.msg import AccelChunk, Arena  # noqa: E402
-from swarm_robot import qos  # noqa: E402
-from swarm_sim.core import protocol as P  # noqa: E402
-from swarm_sim.radio_bridge import RadioBridge  # noqa: E402
-from swarm_sim.virtual_swarm import VirtualSwarm  # noqa: E402
+from swarm_msgs.msg import AccelChunk, Arena
+from swarm_robot import qos
+from swarm_sim.core import protocol as P
+from swarm_sim.radio_bridge import RadioBridge
+from swarm_sim.virtual_swarm import VirtualSwarm
 
 pytestmark = pytest.mark.ros
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -8,11 +8,12 @@ markers 35 mm above the floor, ~0.85 px per mm on the floor).
 from dataclasses import replace
 import math
 
+import cv2
 import numpy as np
 import pytest
 
 from swarm_tracker.core.calibration import load_calibration, save_calibration
-from swarm_tracker.core.config import CameraParams, TrackerConfig
+from swarm_tracker.core.config import CameraParams
 from swarm_tracker.core.pipeline import ArenaTracker
 from swarm_tracker.core.render import move_poses, random_poses, RenderSettings, SyntheticCamera
 
@@ -163,8 +164,25 @@ def replace_size(calib, size):
     return CameraCalibration(calib.camera_matrix, calib.dist_coeffs, size)
 
 
-def test_default_config_is_the_one_rendered(cfg):
-    assert cfg == TrackerConfig()
+def test_a_plain_aruco_detector_reads_the_real_arenas_markers_from_a_frame(cfg, gray_camera,
+                                                                            rng):
+    """The frames of the accuracy claims show the real arena's markers where the poses put them.
+
+    Checked with OpenCV's own detector (not the tracker): the four corner markers 0-3 and the
+    real robots' markers (data/real-calibration: robots 1-5 carry 10, 11, 6, 39, 14), each robot
+    marker's centre within 1.5 px of its pose projected at the marker height.
+    """
+    poses = random_poses(5, rng)
+    frame = gray_camera.render(poses, rng)
+    detector = cv2.aruco.ArucoDetector(
+        cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50), cv2.aruco.DetectorParameters())
+    corners, ids, _ = detector.detectMarkers(frame)
+    found = {int(i): c.reshape(4, 2).mean(axis=0) for i, c in zip(ids.ravel(), corners)}
+    assert sorted(found) == [0, 1, 2, 3, 6, 10, 11, 14, 39]
+    h = cfg.robot_markers.height_m
+    for (x, y, _), marker in zip(poses, (10, 11, 6, 39, 14)):
+        expected = gray_camera.project(np.array([[x, y, h]]))[0]
+        assert np.hypot(*(found[marker] - expected)) < 1.5, marker
 
 
 def test_after_a_gap_in_the_frames_the_whole_frame_is_searched(cfg, gray_camera, rng):

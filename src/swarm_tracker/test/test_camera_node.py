@@ -4,22 +4,21 @@ import math
 import time
 
 import cv2
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseArray, PoseStamped
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Image
 
-rclpy = pytest.importorskip('rclpy')
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import PoseArray, PoseStamped  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import Image  # noqa: E402
-
-from swarm_msgs.msg import TrackedPoses  # noqa: E402
-from swarm_tracker import qos  # noqa: E402
-from swarm_tracker.camera_node import CameraNode  # noqa: E402
-from swarm_tracker.core.calibration import save_calibration  # noqa: E402
-from swarm_tracker.core.image import encode_image  # noqa: E402
-from swarm_tracker.core.render import random_poses  # noqa: E402
+from swarm_msgs.msg import TrackedPoses
+from swarm_tracker import qos
+from swarm_tracker.camera_node import CameraNode
+from swarm_tracker.core.calibration import save_calibration
+from swarm_tracker.core.image import encode_image
+from swarm_tracker.core.render import random_poses
 
 pytestmark = pytest.mark.ros
 

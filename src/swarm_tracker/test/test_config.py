@@ -2,11 +2,11 @@
 
 import csv
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 import yaml
 
+from swarm_analysis.core.data import real_calibration_dir
 from swarm_tracker.core.config import (
     config_from_dict,
     config_to_dict,
@@ -18,7 +18,7 @@ from swarm_tracker.core.config import (
     with_robots,
 )
 
-REAL = Path('/work/shared/data/real-calibration/CAL_1.csv')
+REAL = real_calibration_dir() / 'CAL_1.csv'
 
 
 def test_packaged_yaml_equals_the_dataclass_defaults():
@@ -28,8 +28,6 @@ def test_packaged_yaml_equals_the_dataclass_defaults():
 
 
 def test_default_robot_markers_are_those_of_the_real_data():
-    if not REAL.is_file():
-        pytest.skip('real calibration data not present')
     pairs = set()
     with REAL.open() as fh:
         for i, row in enumerate(csv.DictReader(fh)):

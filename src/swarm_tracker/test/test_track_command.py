@@ -7,10 +7,9 @@ import cv2
 import numpy as np
 import pytest
 
-pytest.importorskip('swarm_analysis')
-from swarm_analysis.cli import main  # noqa: E402
-from swarm_tracker.core.calibration import save_calibration  # noqa: E402
-from swarm_tracker.core.render import move_poses, random_poses  # noqa: E402
+from swarm_analysis.cli import main
+from swarm_tracker.core.calibration import save_calibration
+from swarm_tracker.core.render import move_poses, random_poses
 
 REAL_HEADER = ['', 'Timestamp', 'ROV Number', 'Marker ID', 'X Meter', 'Y Meter']
 
@@ -49,7 +48,7 @@ def test_track_video_to_csv(gray_camera, rng, tmp_path, capsys):
 
 
 def test_track_reads_back_with_pandas_like_the_real_data(gray_camera, rng, tmp_path):
-    pd = pytest.importorskip('pandas')
+    import pandas as pd
     video = tmp_path / 'run.avi'
     writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'FFV1'), 17.0, (1920, 1080))
     frame = gray_camera.render(random_poses(5, rng), rng)

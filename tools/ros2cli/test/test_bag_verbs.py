@@ -7,8 +7,7 @@ import pytest
 
 from ros2cli import verb_bag
 from ros2cli.main import main
-
-bagio = pytest.importorskip('swarm_analysis.core.bagio')
+from swarm_analysis.core import bagio
 
 T0 = 1_700_000_000_123_456_789  # 2023-11-14 22:13:20.123456789 UTC
 

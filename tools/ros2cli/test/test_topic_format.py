@@ -2,14 +2,13 @@
 
 import argparse
 
+from builtin_interfaces.msg import Time
 import numpy as np
 import pytest
+from std_msgs.msg import Header, String
 
 from ros2cli import verb_topic
-
-msgs = pytest.importorskip('swarm_msgs.msg')
-from builtin_interfaces.msg import Time  # noqa: E402
-from std_msgs.msg import Header, String  # noqa: E402
+import swarm_msgs.msg as msgs
 
 
 def echo_args(**kw):

@@ -1,11 +1,11 @@
 """``swarm-analysis calibrate-threshold``: sweep theta_E over recorded vibration samples.
 
-Example (the real calibration runs)::
+Example (the real calibration runs, from the repository root)::
 
     swarm-analysis calibrate-threshold \\
-        --data /work/shared/data/real-calibration/CAL_1.csv \\
-        --data /work/shared/data/real-calibration/CAL_2.csv \\
-        --world /work/shared/data/real-calibration/world.txt --json --out out/calibration
+        --data data/real-calibration/CAL_1.csv \\
+        --data data/real-calibration/CAL_2.csv \\
+        --world data/real-calibration/world.txt --json --out out/calibration
 
 Each ``--data`` file is one run: the authors' CSV or our own sample-record file. ``--json``
 prints the result (``theta_fp_eq_fn``, ``theta_min_fill_error``, the whole ``sweep``, maps, edge

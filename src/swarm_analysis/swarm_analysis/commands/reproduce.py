@@ -3,7 +3,7 @@
 Examples::
 
     swarm-analysis reproduce --out out/reproduce                     # the paper's budget
-    swarm-analysis reproduce --budget small --out /tmp/mini          # miniature, seconds
+    swarm-analysis reproduce --budget small --out out/mini          # miniature, seconds
     swarm-analysis reproduce --trials 100 --pso-iterations 5 --presets paper --out out/r5
 
 Per preset (``--presets``, default both): PSO for u- (the preset's PSO variant) -> our P*;

@@ -6,12 +6,10 @@ robot config" (``EvalRequest``). The requests are planned into batch tasks (``Ba
 ``swarm_sim.core.batch.run_batch`` call each), the tasks run on an executor, and the records
 come back in the order of the request's trials.
 
-``_plan`` is the one place that knows what ``run_batch`` accepts. Today's engine takes one
-``RobotConfig`` per batch, so a request's trials are grouped by config (first appearance order)
-and each group becomes one or more tasks; once ``run_batch`` accepts a sequence of configs (one
-per trial) the whole request (all particles x re-evaluations of a PSO iteration) becomes one
-batch, split only over the workers. ``engine_takes_config_list()`` finds out which engine is
-installed by running a one-step, one-trial batch with a list (cached per process).
+``_plan`` is the one place that knows what ``run_batch`` accepts: a sequence of configs (one
+per trial), so the whole request (all particles x re-evaluations of a PSO iteration) becomes one
+batch, split only over the workers. With ``list_ok=False`` a request's trials are grouped by
+config instead (first appearance order), each group one or more tasks (one config per batch).
 
 Results never depend on how the trials are split: the engine gives trial j of seed s the same
 record in any batch (docs/batch-engine.md, "Randomness"), and the records are put back in
@@ -34,7 +32,6 @@ Executors (an explicit registry, ``EXECUTORS``):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import functools
 import math
 import multiprocessing
 import os
@@ -122,21 +119,6 @@ def run_task(task: BatchTask) -> list:
     return res.records
 
 
-@functools.lru_cache(maxsize=1)
-def engine_takes_config_list() -> bool:
-    """Whether the installed ``run_batch`` accepts a sequence of RobotConfigs (one per trial).
-
-    Probed once per process with a one-trial batch of one 0.2 s step.
-    """
-    from swarm_sim.core.batch import run_batch
-
-    try:
-        res = run_batch([RobotConfig()], 0, [0], WorldConfig(dt=0.2), t_end=0.2)
-    except (AttributeError, TypeError, ValueError):
-        return False
-    return len(res.records) == 1
-
-
 MIN_CHUNK = 16
 CHUNKS_PER_WORKER = 8
 
@@ -151,12 +133,12 @@ def _split(n: int, parts: int) -> list:
 def _plan(requests: Sequence[EvalRequest], workers: int, list_ok: bool) -> list:
     """Batch tasks for ``requests`` on ``workers`` workers (the only engine-aware function).
 
-    Without ``list_ok`` (today's engine: one config per batch) each request's trials are
-    grouped by config. With it, all trials of the requests that share seed, world, radio,
-    t_end, sample logging and pattern mode form one group, whatever their configs. Groups are
-    then cut into contiguous chunks of at most ceil(total / workers) trials (and, with many
-    trials, of about total / (8 workers) but at least 16), so that the workers get similar
-    shares and progress advances in small steps.
+    Without ``list_ok`` (one config per batch) each request's trials are grouped by config.
+    With it, all trials of the requests that share seed, world, radio, t_end, sample logging
+    and pattern mode form one group, whatever their configs. Groups are then cut into
+    contiguous chunks of at most ceil(total / workers) trials (and, with many trials, of about
+    total / (8 workers) but at least 16), so that the workers get similar shares and progress
+    advances in small steps.
     """
     groups: dict = {}    # key -> list of (request, position)
     for ri, req in enumerate(requests):
@@ -335,19 +317,18 @@ def make_executor(name: str = 'local', address: str = 'auto', workers: int | Non
 
 
 def evaluate_many(requests: Sequence[EvalRequest], executor=None, progress=None,
-                  list_ok: bool | None = None) -> list:
+                  list_ok: bool = True) -> list:
     """Records of every request (a list per request, in its trials' order).
 
     Args:
         requests: what to run.
         executor: an executor from ``make_executor`` (default: in this process).
         progress: optional callable ``progress(n_trials_done)`` after each finished task.
-        list_ok: whether ``run_batch`` takes one config per trial (default: probe the engine).
+        list_ok: give ``run_batch`` one config per trial (default); False groups the trials
+            by config, one config per batch (the same records: a test checks it).
     """
     requests = list(requests)
     executor = InlineExecutor() if executor is None else executor
-    if list_ok is None:
-        list_ok = engine_takes_config_list()
     tasks = _plan(requests, executor.workers, list_ok)
     done_cb = None if progress is None else (lambda t: progress(t.size))
     results = executor.map(run_task, tasks, done_cb)
@@ -367,7 +348,7 @@ _RADIO = RadioParams()
 def evaluate(configs, seed: int, trials, world: WorldConfig = _WORLD,
              radio: RadioParams = _RADIO, t_end: float = 1200.0, patterns=None,
              log_samples: bool = False, executor=None, progress=None,
-             list_ok: bool | None = None) -> list:
+             list_ok: bool = True) -> list:
     """Records of trials ``trials`` of ``seed``, trial k with ``configs[k]`` (or one config).
 
     The single entry point of the research layer into the batch engine (see module doc).
