@@ -164,6 +164,7 @@ def test_the_bag_reads_as_sample_records_for_the_analyses(trial):
     """A recorded live trial is one more source of SampleRecords (issue 9): one sample per own
     observation of each robot, positions from the ground truth, usable as either side of the
     similarity measures."""
+    from swarm_analysis.core.data import real_calibration_dir
     from swarm_analysis.core.realdata import load_records
 
     out, _ = trial
@@ -175,13 +176,23 @@ def test_the_bag_reads_as_sample_records_for_the_analyses(trial):
         assert mine.sum() == last.own_observations
         assert rec.obs[mine].sum() == last.own_positive
     assert ((rec.x > 0) & (rec.x < 1) & (rec.y > 0) & (rec.y < 1)).all()
-    r = subprocess.run(['swarm-analysis', 'similarity', '--real', str(out / 'bag'), '--sim',
+    # the bag as the simulated side against a real run: its histograms follow from the
+    # parameters (tests/data/fast_params.yaml): a sample every tau = 0.6 s of the robot's clock
+    # (on the sim's 0.05 s steps: gaps in [0.6, 0.65] s, all in the 0.5-1.0 s bin), and between
+    # two samples a robot moves at most speed_mps * 0.65 s = 0.05 * 0.65 = 0.0325 m
+    real = real_calibration_dir() / 'CAL_1.csv'
+    r = subprocess.run(['swarm-analysis', 'similarity', '--real', str(real), '--sim',
                         str(out / 'bag'), '--json'], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 0, r.stderr
     sim = json.loads(r.stdout)
-    assert sim['r_time_between_samples'] == pytest.approx(1.0)
-    assert sim['r_distance_between_samples'] == pytest.approx(1.0)
+    states = [msgs[f'/robot_{rid}/state'][-1] for rid in (1, 2, 3)]
+    assert sim['counts']['samples_sim'] == sum(s.own_observations for s in states)
+    assert sim['counts']['gaps_sim'] == sum(s.own_observations - 1 for s in states)
+    v = sim['vectors']
+    assert v['time_sim'][1] == pytest.approx(1.0) and sum(v['time_sim']) == pytest.approx(1.0)
+    assert v['dist_edges'][4] == pytest.approx(0.04)
+    assert sum(v['dist_sim'][:4]) == pytest.approx(1.0)
 
 
 def test_lockstep_trial_waits_for_every_robot(tmp_path):

@@ -14,10 +14,13 @@ HZ = re.compile(r'average rate: ([0-9.]+)\n\tmin: ([0-9.]+)s max: ([0-9.]+)s '
 
 
 def test_list_echo_and_hz_on_a_live_talker(procs, ros2_cmd):
-    count = 150
+    count, rate_hz = 250, 50.0
+    # the talker sends once all three readers (hz, echo, echo --once) have matched, then waits
+    # settle_s = 2 s for their side of the discovery: every reader sees the whole stream
     talker = procs.start([ros2_cmd, 'run', 'swarm_robot', 'opinion_talker', '--ros-args',
-                          '-p', f'count:={count}', '-p', 'rate_hz:=50.0', '-p', 'sender_id:=5',
-                          '-p', 'wait_s:=30.0'])
+                          '-p', f'count:={count}', '-p', f'rate_hz:={rate_hz}',
+                          '-p', 'sender_id:=5', '-p', 'subscribers:=3', '-p', 'wait_s:=120.0',
+                          '-p', 'settle_s:=2.0'])
     hz = procs.start([ros2_cmd, 'topic', 'hz', '/swarm/broadcast'])
     echo = procs.start([ros2_cmd, 'topic', 'echo', '/swarm/broadcast', '-n', '3'])
     field = procs.start([ros2_cmd, 'topic', 'echo', '/swarm/broadcast',
@@ -30,7 +33,7 @@ def test_list_echo_and_hz_on_a_live_talker(procs, ros2_cmd):
                                        text=True, timeout=60))
         return '/swarm/broadcast [swarm_msgs/msg/Opinion]' in listings[-1].stdout.splitlines()
 
-    assert wait_until(listed, 30.0, interval=0.2), listings[-1].stdout
+    assert wait_until(listed, 60.0, interval=0.2), listings[-1].stdout
     assert all(r.returncode == 0 for r in listings), listings[-1].stderr
 
     out, err = echo.communicate(timeout=60)
@@ -49,7 +52,7 @@ def test_list_echo_and_hz_on_a_live_talker(procs, ros2_cmd):
     assert field.returncode == 0, err
     assert out == '5\n---\n'
 
-    _out, err = talker.communicate(timeout=60)
+    _out, err = talker.communicate(timeout=180)
     assert talker.returncode == 0, err
     procs.stop(hz)
     reports = HZ.findall(hz.stdout.read())
@@ -60,3 +63,9 @@ def test_list_echo_and_hz_on_a_live_talker(procs, ros2_cmd):
         rate, lo, hi, std = map(float, (rate, lo, hi, std))
         assert lo - 5e-4 <= 1 / rate <= hi + 5e-4  # the mean period lies within [min, max]
         assert std <= (hi - lo) / 2 + 1e-3  # a population std dev is at most half the range
+    # the talker's timer fires every 1 / 50 s and never catches up a missed period, so the rate
+    # over the last window (>= 50 periods) is at most 50 Hz plus arrival jitter (10 %); a busy
+    # machine delays callbacks, so the lower bound is generous (half the nominal rate)
+    rate = float(reports[-1][0])
+    assert windows[-1] >= 50, reports
+    assert 0.5 * rate_hz <= rate <= 1.1 * rate_hz, reports

@@ -2,6 +2,7 @@
 
 import json
 
+import pandas as pd
 import pytest
 
 from swarm_analysis.cli import main
@@ -45,9 +46,21 @@ def test_figures_and_report(mini):
             assert (mini / 'figures' / f'{p}_{name}.pdf').stat().st_size > 0
     text = (mini / 'report.md').read_text()
     for needle in ('## Where the time goes', '## Preset `paper`', '## Preset `rugbotsim`',
-                   '-20.52 %', '-22.10 %', '-0.78 %', '-1.22 %', 'PSO vs CMA-ES',
-                   'swarm-analysis reproduce --budget small'):
+                   'PSO vs CMA-ES', 'swarm-analysis reproduce --budget small'):
         assert needle in text, needle
+    # the headline rows hold our changes: recomputed here from the per-trial table with pandas
+    # (relative change of the mean over the trials, u^s against u+ and u-)
+    for p in ('paper', 'rugbotsim'):
+        trials = pd.read_parquet(mini / p / 'compare' / 'trials.parquet')
+        means = trials.groupby('strategy')[['decision_time', 'accuracy']].mean()
+        section = text[text.index(f'## Preset `{p}`'):]
+        section = section[section.index('### Headline'):]
+        for ref, name in (('positive', 'u+'), ('none', 'u-')):
+            pct = 100 * (means.loc['soft'] / means.loc[ref] - 1)
+            row = next(line for line in section.splitlines() if line.startswith(f'| {name} |'))
+            cells = [c.strip() for c in row.split('|')[1:-1]]
+            assert cells[1].startswith(f'{pct["decision_time"]:+.2f} % ['), (p, row)
+            assert cells[3].startswith(f'{pct["accuracy"]:+.2f} % ['), (p, row)
     # the report is made from the files alone
     (mini / 'report.md').unlink()
     write_report(mini)

@@ -1,8 +1,8 @@
 """opinion_talker: broadcast a fixed sequence of swarm opinions (a radio check and a demo).
 
 Publishes ``count`` ``swarm_msgs/Opinion`` messages on ``/swarm/broadcast`` (best-effort QoS, as
-the robots do), with seq = 1..count and value = the bits of ``pattern`` repeated, once a
-subscriber is seen (or after ``wait_s``), then exits.
+the robots do), with seq = 1..count and value = the bits of ``pattern`` repeated, once
+``subscribers`` subscriptions have matched (or after ``wait_s``), then exits.
 
 Publications:
     /swarm/broadcast (swarm_msgs/Opinion, best-effort)
@@ -11,7 +11,8 @@ Parameters:
     count (int, default 20): how many messages to send, 1..1000000.
     rate_hz (double, default 20.0): sending rate, Hz, (0, 10000].
     pattern (string, default '0110'): the values sent, cycled; only '0' and '1'.
-    wait_s (double, default 10.0): how long to wait for a subscriber before sending anyway, s.
+    subscribers (int, default 1): how many matched subscriptions to wait for, 1..1000.
+    wait_s (double, default 10.0): how long to wait for them before sending anyway, s.
     settle_s (double, default 0.5): after a subscriber is seen, wait this long before sending,
         s: discovery is not symmetric, and a best-effort sample sent before the reader has
         matched the writer is lost.
@@ -54,6 +55,9 @@ class OpinionTalker(Node):
         self.declare_parameter('pattern', '0110', ParameterDescriptor(
             description="values sent, cycled ('0'/'1')", type=ParameterType.PARAMETER_STRING,
             **ro))
+        self.declare_parameter('subscribers', 1, ParameterDescriptor(
+            description='matched subscriptions to wait for', type=ParameterType.PARAMETER_INTEGER,
+            integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)], **ro))
         self.declare_parameter('wait_s', 10.0, ParameterDescriptor(
             description='wait for a subscriber, s', type=ParameterType.PARAMETER_DOUBLE, **ro))
         self.declare_parameter('settle_s', 0.5, ParameterDescriptor(
@@ -64,6 +68,7 @@ class OpinionTalker(Node):
         self._sender = g('sender_id').value
         self._values = opinion_values(g('pattern').value, g('count').value)
         self._wait_s = g('wait_s').value
+        self._subscribers = g('subscribers').value
         self._seq = 0
         self._pub = self.create_publisher(Opinion, '/swarm/broadcast', qos.BROADCAST)
         self._start = self.get_clock().now()
@@ -77,7 +82,8 @@ class OpinionTalker(Node):
         if self._seq == 0:
             waited = (now - self._start).nanoseconds * 1e-9
             if self._seen is None:
-                if self._pub.get_subscription_count() == 0 and waited < self._wait_s:
+                matched = self._pub.get_subscription_count()
+                if matched < self._subscribers and waited < self._wait_s:
                     return
                 self._seen = now
             if (now - self._seen).nanoseconds * 1e-9 < self._settle_s:
