@@ -19,6 +19,12 @@ else
   unset _swarm_u
 fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+# Fast DDS publishes asynchronously by default: publish() queues the sample in the writer's
+# history and a thread sends it. With a depth-1 history (/clock, cmd_vel) a burst of publishes
+# (the sim catching up several steps in one tick) overwrites samples before they are sent, so
+# every reader misses them (a recording of a trial lost 85 of 362 /clock messages that way).
+# Synchronous publishing sends in publish() itself: nothing is overwritten.
+export RMW_FASTRTPS_PUBLICATION_MODE="${RMW_FASTRTPS_PUBLICATION_MODE:-SYNCHRONOUS}"
 # swarm-analysis and the other console scripts of swarm_analysis, on PATH
 case ":$PATH:" in
   *":$_swarm_root/install/swarm_analysis/lib/swarm_analysis:"*) ;;

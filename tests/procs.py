@@ -72,3 +72,29 @@ def read_bag(path: Path):
             msgs.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
         qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
     return types, msgs, qos
+
+
+class BusyCores:
+    """One CPU-bound process per core while the ``with`` block runs (a busy machine).
+
+    Each is a plain ``python -c 'while True: pass'`` at normal priority, started in its own
+    session and stopped by its pid (SIGKILL) when the block ends, whatever happened in it.
+    """
+
+    def __init__(self, n: int | None = None):
+        self.n = n or os.cpu_count() or 1
+        self.procs: list[subprocess.Popen] = []
+
+    def __enter__(self) -> BusyCores:
+        import sys
+        for _ in range(self.n):
+            self.procs.append(subprocess.Popen([sys.executable, '-c', 'while True: pass'],
+                                               start_new_session=True))
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        for p in self.procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait(10)
+        return False

@@ -91,7 +91,12 @@ def test_record_then_info_then_play_to_a_listener(procs, ros2_cmd, tmp_path):
     assert heard == sent  # the recorded bytes, replayed unchanged and in order
 
 
-def test_a_killed_recording_is_repaired_by_reindex(procs, ros2_cmd, tmp_path):
+def test_a_recording_killed_with_sigkill_opens_in_an_independent_mcap_reader(procs, ros2_cmd,
+                                                                             tmp_path):
+    """SIGKILL after a flush: the MCAP file is complete as it is (summary, footer), the folder
+    has its metadata.yaml: the mcap package's reader, rosbags and ros2 bag info open it."""
+    from mcap.reader import make_reader
+
     count = 30
     bag = tmp_path / 'killed'
     rec = procs.start([ros2_cmd, 'bag', 'record', '-a', '--exclude-regex',
@@ -100,20 +105,22 @@ def test_a_killed_recording_is_repaired_by_reindex(procs, ros2_cmd, tmp_path):
     talker = start_talker(procs, ros2_cmd, count, sender_id=9)
     _out, err = talker.communicate(timeout=60)
     assert talker.returncode == 0, err
-    assert wait_until(lambda: messages_on_disk(bag) == count, timeout=15)
+    # generous: a flush every 0.2 s, on a busy machine the writer thread may wait seconds
+    assert wait_until(lambda: messages_on_disk(bag) == count, timeout=60)
     os.killpg(rec.pid, signal.SIGKILL)
     rec.wait(10)
     assert rec.returncode == -signal.SIGKILL
-    assert not (bag / 'metadata.yaml').exists()
 
-    shown = run([ros2_cmd, 'bag', 'info', str(bag)])
-    assert shown.returncode == 1 and 'ros2 bag reindex' in shown.stderr
-    fixed = run([ros2_cmd, 'bag', 'reindex', str(bag)])
-    assert fixed.returncode == 0, fixed.stderr
-    assert f'{count} messages on 1 topics' in fixed.stdout
+    with open(bag / 'killed.mcap', 'rb') as fh:
+        reader = make_reader(fh)
+        assert reader.get_summary().statistics.message_count == count
+        seen = [(c.topic, s.name) for s, c, _m in reader.iter_messages()]
+    assert seen == [('/swarm/broadcast', 'swarm_msgs/msg/Opinion')] * count
     topics, msgs = read_with_rosbags(bag)
     assert topics == {'/swarm/broadcast': 'swarm_msgs/msg/Opinion'}
     assert [m.seq for _t, _ts, m in msgs] == list(range(1, count + 1))
     assert {m.sender_id for _t, _ts, m in msgs} == {9}
     shown = run([ros2_cmd, 'bag', 'info', str(bag)])
     assert shown.returncode == 0 and f'Messages:          {count}' in shown.stdout.splitlines()
+    assert (f'Recorder counts:   Topic: /swarm/broadcast | Received: {count} | Lost: 0 | '
+            'Publishers: 1') in shown.stdout

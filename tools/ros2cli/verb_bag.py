@@ -141,7 +141,26 @@ def format_info(summary) -> str:
     out += [pad + line for line in lines[1:]]
     out.append('Service:           0')
     out.append('Service information: ')
+    out += format_recorder_stats(summary.recorder_stats)
     return '\n'.join(out)
+
+
+def format_recorder_stats(stats: dict) -> list[str]:
+    """The recorder's own counts (metadata.yaml custom_data), after rosbag2's fields.
+
+    Per topic: messages received, messages the publishers sent that never arrived (the
+    middleware's message-lost count), and the publishers seen.
+    """
+    topics = (stats or {}).get('topics') or {}
+    if not topics:
+        return []
+    pad = ' ' * INDENT
+    lines = [f'Topic: {name} | Received: {s.get("received", 0)} | Lost: {s.get("lost", 0)} | '
+             f'Publishers: {s.get("publishers", 0)}' for name, s in sorted(topics.items())]
+    lost = sum(int(s.get('lost', 0)) for s in topics.values())
+    out = ['Recorder counts:   ' + lines[0]] + [pad + line for line in lines[1:]]
+    out.append(f'Recorder lost:     {lost}' + (f' ({stats["lost"]})' if stats.get('lost') else ''))
+    return out
 
 
 def info(args) -> int:

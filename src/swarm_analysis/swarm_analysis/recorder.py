@@ -5,10 +5,20 @@ node in-process). It polls the graph, subscribes *raw* to every topic it is aske
 topic has a publisher, with a QoS that matches every publisher (best-effort if any publisher is
 best-effort, transient-local if all are, so latched samples are caught), and writes the CDR
 bytes with the node clock's time (sim time with ``use_sim_time``). The publishers' offered QoS
-profiles and type hash go into the bag, so a player can restore them. Data is flushed to disk
-every ``flush_period_s``: a SIGKILL loses at most that much (``ros2 bag reindex`` repairs the
-bag); SIGINT / SIGTERM close the bag properly. The bag is written by
+profiles and type hash go into the bag, so a player can restore them. The bag is written by
 ``swarm_analysis.core.bagio`` (no algorithm here).
+
+Nothing it subscribed to is dropped on its side: a subscription callback only stamps the bytes
+and queues them; a writer thread writes them to the bag (the executor never waits for the
+disk), and every subscription keeps ``RECORD_DEPTH`` messages in its history. What the
+publishers sent and it did not receive is counted: every subscription listens for the
+middleware's message-lost event (gaps in a publisher's sequence numbers). Per topic, the
+messages received, the messages lost that way and the publishers seen go into metadata.yaml
+(``custom_data``, shown by ``ros2 bag info``) at every flush and at the end.
+
+Every ``flush_period_s`` the writer thread makes the bag complete on disk (the MCAP file with
+its summary and footer, and metadata.yaml): a SIGKILL loses at most that much, and what is on
+disk opens in any MCAP reader without repair. SIGINT / SIGTERM write the rest and close the bag.
 
 Which topics (rosbag2's rules): ``all`` (or ``topics`` and ``regex`` both empty) records every
 topic that has a publisher, /rosout and /parameter_events included, hidden topics only with
@@ -38,14 +48,18 @@ Exit status: 0 after a clean stop (SIGINT/SIGTERM), 2 on a bad parameter or outp
 
 from __future__ import annotations
 
+from collections import deque
 from datetime import datetime
 import functools
 import importlib
 import signal
 import sys
+import threading
+import time
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -143,13 +157,22 @@ class Recorder(Node):
         self._subs: dict[str, object] = {}
         self._requests: dict[str, bagio.QosRequest] = {}
         self._publisher_counts: dict[str, int] = {}
+        self._publishers_seen: dict[str, int] = {}
+        self._received: dict[str, int] = {}
+        self._lost: dict[str, int] = {}
         self._skipped: set[str] = set()
         self._polls = 0
         self._closed = False
-        # wall-clock timers: with use_sim_time they must run before /clock exists
+        # the executor's callbacks append, the writer thread pops (deque ends are thread-safe)
+        self._queue: deque = deque()
+        self._lock = threading.Lock()       # the bag writer: add_topic here, writes there
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._write_loop, name='recorder-writer',
+                                        daemon=True)
+        self._thread.start()
+        # wall-clock timer: with use_sim_time it must run before /clock exists
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.options.discovery_period_s, self.discover, clock=steady)
-        self.create_timer(self.options.flush_period_s, self._writer.flush, clock=steady)
         what = 'all topics' if self.options.everything else ', '.join(
             list(self.options.topics) + ([f're:{self.options.regex}'] if self.options.regex
                                          else []))
@@ -164,8 +187,19 @@ class Recorder(Node):
 
     @property
     def counts(self) -> dict[str, int]:
-        """Messages recorded so far, per subscribed topic."""
-        return self._writer.counts
+        """Messages written to the bag so far, per subscribed topic."""
+        with self._lock:
+            return self._writer.counts
+
+    @property
+    def stats(self) -> dict:
+        """Per topic: messages received, messages the middleware reported lost, publishers."""
+        return {'topics': {topic: {'received': self._received[topic],
+                                   'lost': self._lost[topic],
+                                   'publishers': self._publishers_seen[topic]}
+                           for topic in self._subs},
+                'lost': 'messages a publisher sent that never arrived (gaps in its sequence '
+                        'numbers, reported by the middleware)'}
 
     @property
     def subscribed_topics(self) -> list[str]:
@@ -209,8 +243,9 @@ class Recorder(Node):
             log.warning(warning)
         published = hashes.pop() if len(hashes) == 1 else None
         try:
-            computed = self._writer.add_topic(topic, msgtype, offered_qos=offers,
-                                              type_hash=published)
+            with self._lock:
+                computed = self._writer.add_topic(topic, msgtype, offered_qos=offers,
+                                                  type_hash=published)
         except bagio.TypeNotFoundError as exc:
             log.warning(f'not recording {topic}: {exc}')
             self._skipped.add(topic)
@@ -219,9 +254,15 @@ class Recorder(Node):
             log.warning(f'{topic}: the {msgtype} definition installed here hashes to '
                         f'{computed}, the publisher reports {published}: the bag records the '
                         "publisher's; readers will reject the definition")
+        self._received[topic] = 0
+        self._lost[topic] = 0
+        self._publishers_seen[topic] = len(offers)
         self._subs[topic] = self.create_subscription(
             cls, topic, functools.partial(self._on_message, topic),
-            profile_from_request(request, RECORD_DEPTH), raw=True)
+            profile_from_request(request, RECORD_DEPTH), raw=True,
+            event_callbacks=SubscriptionEventCallbacks(
+                message_lost=functools.partial(self._on_lost, topic),
+                use_default_callbacks=False))
         self._requests[topic] = request
         self._publisher_counts[topic] = len(offers)
         log.info(f"Subscribed to topic '{topic}' ({msgtype}, "
@@ -229,6 +270,7 @@ class Recorder(Node):
 
     def _check_new_publishers(self, topic: str) -> None:
         n = self.count_publishers(topic)
+        self._publishers_seen[topic] = max(self._publishers_seen[topic], n)
         if n <= self._publisher_counts[topic]:
             self._publisher_counts[topic] = n
             return
@@ -246,11 +288,35 @@ class Recorder(Node):
                 f'({len(bad)} of {len(offers)}): its messages are not recorded')
 
     def _on_message(self, topic: str, data: bytes) -> None:
-        self._writer.write(topic, self.get_clock().now().nanoseconds, data)
+        self._received[topic] += 1
+        self._queue.append((topic, self.get_clock().now().nanoseconds, data))
+
+    def _on_lost(self, topic: str, status) -> None:
+        self._lost[topic] = int(status.total_count)
+        self.get_logger().warning(
+            f'{topic}: {status.total_count_change} message(s) sent by a publisher never '
+            f'arrived ({status.total_count} in all)', throttle_duration_sec=5.0)
+
+    def _drain(self) -> None:
+        with self._lock:
+            while self._queue:
+                self._writer.write(*self._queue.popleft())
+
+    def _write_loop(self) -> None:
+        period = self.options.flush_period_s
+        next_flush = time.monotonic() + period
+        while not self._stop.wait(min(0.05, period)):
+            self._drain()
+            if time.monotonic() >= next_flush:
+                self.flush()
+                next_flush = time.monotonic() + period
 
     def flush(self) -> None:
-        """Make what was recorded durable now."""
-        self._writer.flush()
+        """Write what is queued and make the bag complete on disk now."""
+        self._drain()
+        with self._lock:
+            self._writer.set_stats(self.stats)
+            self._writer.flush()
 
     def close(self) -> dict[str, int]:
         """Stop recording, write the index and metadata.yaml, log the summary; idempotent."""
@@ -259,9 +325,16 @@ class Recorder(Node):
         self._closed = True
         for sub in self._subs.values():
             self.destroy_subscription(sub)
-        self._writer.close()
+        self._stop.set()
+        self._thread.join()
+        self._drain()
+        with self._lock:
+            self._writer.set_stats(self.stats)
+            self._writer.close()
         counts = self.counts
-        lines = [f'  {topic}: {n}' for topic, n in counts.items()]
+        lost = self._lost
+        lines = [f'  {topic}: {n}' + (f' ({lost[topic]} lost)' if lost.get(topic) else '')
+                 for topic, n in counts.items()]
         self.get_logger().info(
             f"Recording stopped: {sum(counts.values())} messages on {len(counts)} topics in "
             f"'{self.options.output}'" + ('\n' + '\n'.join(lines) if lines else ''))

@@ -241,10 +241,14 @@ KILLED_WRITER = textwrap.dedent("""
     import os, signal, struct, sys
     from swarm_analysis.core import bagio
     path, storage, flushed, more = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+    big = len(sys.argv) > 5
     w = bagio.BagWriter(path, storage=storage).open()
     w.add_topic('/swarm/broadcast', 'swarm_msgs/msg/Opinion')
+    w.set_stats({'topics': {'/swarm/broadcast': {'received': flushed, 'lost': 2}}})
     for seq in range(1, flushed + more + 1):
         data = b'\\x00\\x01\\x00\\x00' + struct.pack('<iIH2xIBB', seq, 0, 3, seq, seq % 2, 0)
+        if big and seq > flushed:
+            data += bytes(700_000)  # two of these overflow rosbags' 1 MiB chunk
         w.write('/swarm/broadcast', seq * 10**9, data)
         if seq == flushed:
             w.flush()
@@ -252,30 +256,55 @@ KILLED_WRITER = textwrap.dedent("""
 """)
 
 
-def run_killed_writer(bag, storage, flushed, more):
+def run_killed_writer(bag, storage, flushed, more, *extra):
     r = subprocess.run([sys.executable, '-c', KILLED_WRITER, str(bag), storage, str(flushed),
-                        str(more)], capture_output=True, text=True, timeout=60)
+                        str(more), *extra], capture_output=True, text=True, timeout=60)
     assert r.returncode == -9, r.stderr
+
+
+def mcap_library_read(path):
+    """(summary statistics message count, messages) read with the mcap package's reader,
+    which knows nothing of rosbags: it seeks to the footer and reads the summary."""
+    from mcap.reader import make_reader
+
+    with open(path, 'rb') as fh:
+        reader = make_reader(fh)
+        stats = reader.get_summary().statistics
+        msgs = [(channel.topic, message.log_time, message.data)
+                for _schema, channel, message in reader.iter_messages()]
+    return stats.message_count, msgs
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_a_killed_recording_keeps_everything_up_to_the_last_flush(tmp_path, storage):
     bag = tmp_path / 'killed'
     run_killed_writer(bag, storage, flushed=20, more=5)
-    assert not (bag / 'metadata.yaml').exists()
-    with pytest.raises(bagio.MissingMetadataError, match='ros2 bag reindex'):
-        list(bagio.read_messages(bag))
-    report = bagio.reindex(bag)
-    assert report.message_count == 20 and report.topics == {'/swarm/broadcast': 20}
-    assert report.rewritten == (storage == 'mcap')
-    if storage == 'mcap':
-        assert report.backup == bag / 'killed.mcap.orig' and report.backup.is_file()
+    # readable as it is: no reindex needed
     seqs = [r.message.seq for r in bagio.read_messages(bag)]
     assert seqs == list(range(1, 21))
     summary = bagio.bag_summary(bag)
     assert (summary.message_count, summary.start_ns, summary.duration_ns) == \
         (20, 10**9, 19 * 10**9)
     assert summary.topics[0].type_hash.startswith('RIHS01_')
+    assert summary.recorder_stats == {'topics': {'/swarm/broadcast': {'received': 20,
+                                                                      'lost': 2}}}
+    if storage == 'mcap':
+        count, msgs = mcap_library_read(bag / 'killed.mcap')
+        assert count == 20 and [m[1] for m in msgs] == [s * 10**9 for s in range(1, 21)]
+        assert {m[0] for m in msgs} == {'/swarm/broadcast'}
+    report = bagio.reindex(bag)
+    assert report.message_count == 20 and report.topics == {'/swarm/broadcast': 20}
+    assert not report.rewritten and report.backup is None
+
+
+def test_killed_between_flushes_after_rosbags_closed_a_chunk_itself(tmp_path):
+    """Two 700 kB messages after the flush make rosbags close a chunk on its own (> 1 MiB):
+    that chunk stays in memory, so the file on disk is still the complete one of the flush."""
+    bag = tmp_path / 'big'
+    run_killed_writer(bag, 'mcap', 20, 3, 'big')
+    count, msgs = mcap_library_read(bag / 'big.mcap')
+    assert count == 20 and len(msgs) == 20
+    assert [r.message.seq for r in bagio.read_messages(bag)] == list(range(1, 21))
 
 
 def test_killed_before_the_first_flush_nothing_reached_the_disk(tmp_path):
@@ -296,8 +325,13 @@ def test_a_cut_uncompressed_chunk_gives_back_its_complete_messages(tmp_path):
             w.write('/swarm/broadcast', seq * 10**9, opinion_cdr(seq, 0, 3, seq, seq % 2, 0))
             if seq == 10:
                 w.flush()
-                size_at_flush = os.path.getsize(full / 'full.mcap')
     data = (full / 'full.mcap').read_bytes()
+    # where the second chunk starts, from the summary as the mcap package reads it
+    from mcap.reader import make_reader
+    with open(full / 'full.mcap', 'rb') as fh:
+        chunks = make_reader(fh).get_summary().chunk_indexes
+    assert len(chunks) == 2
+    size_at_flush = chunks[1].chunk_start_offset
     # MCAP spec: a chunk record starts with opcode (1) + length (8) + start, end, size (3 x 8)
     # + crc (4) + compression string (4 + 0) + records length (8) = 49 bytes; a message record
     # is opcode + length + channel (2) + sequence (4) + log and publish times (2 x 8) + data

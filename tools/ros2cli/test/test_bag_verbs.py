@@ -73,7 +73,8 @@ def test_seconds_keep_nanoseconds():
 
 
 def test_a_killed_bag_is_refused_by_info_then_repaired_by_reindex(tmp_path, utc, capsys):
-    # what a SIGKILL after a flush leaves: complete chunks, no summary, no metadata.yaml
+    # a storage file without its metadata.yaml (copied away from a live recording after a
+    # flush: a complete MCAP file)
     w = bagio.BagWriter(tmp_path / 'live').open()
     w.add_topic('/swarm/broadcast', 'swarm_msgs/msg/Opinion')
     for k in range(8):
@@ -89,7 +90,7 @@ def test_a_killed_bag_is_refused_by_info_then_repaired_by_reindex(tmp_path, utc,
     assert 'holds mcap storage' in capsys.readouterr().err
     assert main(['bag', 'reindex', str(killed)]) == 0
     out = capsys.readouterr().out
-    assert '8 messages on 1 topics' in out and 'salvaged' in out
+    assert '8 messages on 1 topics' in out and 'salvaged' not in out
     assert main(['bag', 'info', str(killed)]) == 0
     assert 'Messages:          8\n' in capsys.readouterr().out
     assert [r.message.seq for r in bagio.read_messages(killed)] == list(range(1, 9))

@@ -18,11 +18,18 @@ with one module.
 
 What survives a recording that is killed, and why (rosbags 0.11.9; see docs/bags.md):
 rosbags' MCAP writer keeps the current chunk in memory until it exceeds 1 MiB, writes the schemas
-and channels *into* that chunk, writes through a buffered file, and writes the summary, the
-footer and metadata.yaml only in ``close()``. Killed without a flush, a short recording is an
-empty file. :meth:`BagWriter.flush` closes the pending chunk and flushes the file, so after a
-SIGKILL everything up to the last flush is on disk as complete chunks; :func:`reindex` turns that
-into a readable bag. The sqlite3 writer of rosbags commits only on close; ``flush`` commits.
+and channels *into* that chunk, and writes the summary and the footer only in ``close()``.
+:class:`BagWriter` keeps what rosbags writes in memory (:class:`_McapCommitter`) and, at every
+:meth:`BagWriter.flush`, writes the closed chunks *and* a complete summary, footer and
+metadata.yaml after them, in one write at the end of the data section (the next flush
+overwrites that tail with new chunks and a new tail). After a SIGKILL the file is therefore a
+complete MCAP file holding everything up to the last flush, which any MCAP reader opens, and the
+folder a complete bag; :func:`reindex` still repairs a file cut by other means. The sqlite3
+writer of rosbags commits only on close; ``flush`` commits and writes metadata.yaml.
+
+A recording's own counts (received per topic, and the messages its subscriptions were told they
+lost: gaps in the publishers' sequence numbers) go into metadata.yaml's ``custom_data`` under
+``RECORDER_STATS_KEY`` (:meth:`BagWriter.set_stats`, :attr:`BagSummary.recorder_stats`).
 """
 
 from __future__ import annotations
@@ -30,6 +37,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
+from io import BytesIO
+import json
 import mmap
 import os
 from pathlib import Path
@@ -65,6 +74,8 @@ INFINITE_NS = 2**63 - 1
 # older rosbag2 metadata wrote infinite durations as this (sec, nsec) pair
 _LEGACY_INFINITE = (2147483647, 4294967295)
 _NO_TIME = 2**63 - 1  # rosbags' start time of a bag without messages
+# custom_data key of metadata.yaml holding a recording's per-topic counts (JSON text)
+RECORDER_STATS_KEY = 'swarm_inspect.recorder_stats'
 
 
 class BagError(Exception):
@@ -351,11 +362,69 @@ class RecordOptions:
 # Writing
 # --------------------------------------------------------------------------------------------
 
+class _Pending(BytesIO):
+    """An in-memory stand-in for the MCAP file from ``base`` on: tell() is the file offset."""
+
+    def __init__(self, base: int):
+        super().__init__()
+        self.base = base
+
+    def tell(self) -> int:
+        return self.base + super().tell()
+
+    def close(self) -> None:  # rosbags closes its file at the end of the summary
+        pass
+
+
+class _McapCommitter:
+    """Keep a rosbags McapWriter's file a complete MCAP file after every commit.
+
+    Everything rosbags writes after the header (chunks, message indexes) goes to a
+    :class:`_Pending` buffer. :meth:`commit` closes the pending chunk into it, lets rosbags
+    write its summary section and footer into a second buffer (rosbags' own ``close`` code,
+    which changes no state once the chunk is closed), and writes both at the end of the data
+    section in one write, cutting the file there: the file on disk is always the data of the
+    last commit followed by a valid summary and footer. The next commit starts where that data
+    ended, overwriting the old summary.
+    """
+
+    def __init__(self, storage: McapWriter):
+        self.storage = storage
+        self.file = storage.bio
+        self.data_end = self.file.tell()
+        storage.bio = _Pending(self.data_end)
+        self._close = storage.close
+        storage.close = self._final_close  # what rosbags' Writer.close() calls
+
+    def commit(self, version: int, metadata: str) -> None:
+        st = self.storage
+        pending = st.bio
+        if st.chunk.bio.tell():
+            st.close_chunk()
+        end = pending.tell()
+        tail = _Pending(end)
+        st.bio = tail
+        try:
+            McapWriter.close(st, version, metadata)
+        finally:
+            st.bio = _Pending(end)
+        self.file.seek(self.data_end)
+        self.file.write(pending.getvalue() + tail.getvalue())
+        self.file.truncate()
+        self.file.flush()
+        self.data_end = end
+
+    def _final_close(self, version: int, metadata: str) -> None:
+        self.commit(version, metadata)
+        self.file.close()
+
+
 class BagWriter:
     """Write a rosbag2 folder from raw CDR bytes, one connection per topic.
 
     Use as a context manager or call open()/close(). ``close`` (also on an exception in the
-    ``with`` body: recorded data is never thrown away) writes the MCAP index and metadata.yaml.
+    ``with`` body: recorded data is never thrown away) writes the MCAP summary and
+    metadata.yaml; ``flush`` does the same for what was written so far (module docstring).
     """
 
     def __init__(self, path: str | os.PathLike, *, storage: str = 'mcap',
@@ -375,6 +444,9 @@ class BagWriter:
                               storage_plugin=STORAGE_IDS[storage])
         self._conns: dict[str, Connection] = {}
         self._counts: dict[str, int] = {}
+        self._committer: _McapCommitter | None = None
+        self._t_min = _NO_TIME
+        self._t_max = 0
         self._state = 'new'
 
     def open(self) -> BagWriter:
@@ -385,6 +457,8 @@ class BagWriter:
             self._writer.open()
         except WriterError as exc:
             raise FileExistsError(str(exc)) from None
+        if isinstance(self._writer.storage, McapWriter):
+            self._committer = _McapCommitter(self._writer.storage)
         self._state = 'open'
         return self
 
@@ -415,29 +489,48 @@ class BagWriter:
             conn = self._conns[topic]
         except KeyError:
             raise BagError(f'topic {topic} was not added to {self.path}') from None
-        self._writer.write(conn, int(timestamp_ns), data)
+        ts = int(timestamp_ns)
+        self._writer.write(conn, ts, data)
         self._counts[topic] += 1
+        self._t_min = min(self._t_min, ts)
+        self._t_max = max(self._t_max, ts)
+
+    def set_stats(self, stats: dict) -> None:
+        """The recording's own counts, kept in metadata.yaml's custom_data (JSON text)."""
+        self._writer.set_custom_data(RECORDER_STATS_KEY, json.dumps(stats, sort_keys=True))
 
     def flush(self) -> None:
-        """Make everything written so far durable against the process being killed.
+        """Make everything written so far durable, and readable, if the process is killed.
 
-        MCAP: the pending chunk is closed and written, the file flushed (and fsync'ed if asked).
-        sqlite3: the transaction is committed.
+        MCAP: the pending chunk, a summary and a footer are written (the file is a complete
+        MCAP file), and metadata.yaml; the file is fsync'ed if asked. sqlite3: the transaction
+        is committed and metadata.yaml written.
         """
         if self._state != 'open':
             return
         storage = self._writer.storage
-        if isinstance(storage, McapWriter):
-            if storage.chunk.bio.tell():
-                storage.close_chunk()
-            storage.bio.flush()
+        if self._committer is not None:
+            self._committer.commit(METADATA_VERSION, '')
             if self._fsync:
-                os.fsync(storage.bio.fileno())
+                os.fsync(self._committer.file.fileno())
         elif isinstance(storage, Sqlite3Writer):
             storage.conn.commit()
+        self._write_metadata()
+
+    def _write_metadata(self) -> None:
+        topics = [TopicSummary(topic, conn.msgtype, self._counts[topic],
+                               conn.ext.serialization_format,
+                               tuple(conn.ext.offered_qos_profiles), conn.digest)
+                  for topic, conn in self._conns.items()]
+        count = sum(self._counts.values())
+        write_metadata(self.path, storage_id=self.storage,
+                       files=[self._writer.storage.path.name], topics=topics,
+                       start_ns=self._t_min if count else _NO_TIME,
+                       duration_ns=self._t_max - self._t_min if count else 0,
+                       custom_data=self._writer.custom_data or None)
 
     def close(self) -> None:
-        """Write the index and metadata.yaml; idempotent."""
+        """Write the summary and metadata.yaml; idempotent."""
         if self._state == 'open':
             self._state = 'closed'
             self._writer.close()
@@ -573,6 +666,7 @@ class BagSummary:
     duration_ns: int
     message_count: int
     topics: tuple[TopicSummary, ...] = field(default_factory=tuple)
+    recorder_stats: dict = field(default_factory=dict)
 
     @property
     def end_ns(self) -> int:
@@ -608,8 +702,10 @@ def bag_summary(bag: str | os.PathLike) -> BagSummary:
             size_bytes=directory_size(bag), ros_distro=info.get('ros_distro') or '',
             start_ns=0 if start >= _NO_TIME else start,
             duration_ns=int(info['duration']['nanoseconds']), message_count=count,
-            topics=topics)
-    except (KeyError, TypeError, ValueError, yaml.YAMLError, ReaderError) as exc:
+            topics=topics, recorder_stats=json.loads(
+                (info.get('custom_data') or {}).get(RECORDER_STATS_KEY) or '{}'))
+    except (KeyError, TypeError, ValueError, AttributeError, yaml.YAMLError,
+            ReaderError) as exc:
         raise BagError(f'{bag}/metadata.yaml is not valid rosbag2 metadata: {exc}') from None
 
 
@@ -619,7 +715,7 @@ def bag_summary(bag: str | os.PathLike) -> BagSummary:
 
 def write_metadata(bag: Path, *, storage_id: str, files: Sequence[str],
                    topics: Sequence[TopicSummary], start_ns: int, duration_ns: int,
-                   ros_distro: str = 'rosbags') -> Path:
+                   ros_distro: str = 'rosbags', custom_data: dict | None = None) -> Path:
     """Write ``bag/metadata.yaml`` (version 9, the layout rosbags' writer uses), atomically."""
     count = sum(t.count for t in topics)
     start = {'nanoseconds_since_epoch': int(start_ns)}
@@ -643,7 +739,7 @@ def write_metadata(bag: Path, *, storage_id: str, files: Sequence[str],
         'compression_mode': '',
         'files': [{'path': f, 'starting_time': start, 'duration': duration,
                    'message_count': count} for f in files],
-        'custom_data': None,
+        'custom_data': dict(custom_data) if custom_data else None,
         'ros_distro': ros_distro,
     }
     path = bag / 'metadata.yaml'
