@@ -387,3 +387,35 @@ def test_directory_size_counts_the_files_of_the_folder(tmp_path):
     assert os.path.getsize(tmp_path / 'a') == 1000
     assert isinstance(bagio.ament_prefixes(), list) and all(isinstance(p, Path)
                                                             for p in bagio.ament_prefixes())
+
+
+def _small_bag(path, n=12):
+    with bagio.BagWriter(path) as w:
+        w.add_topic('/swarm/broadcast', OPINION)
+        for seq in range(1, n + 1):
+            w.write('/swarm/broadcast', seq * 10**9, opinion_cdr(seq, 0, 3, seq, seq % 2, 0))
+    return path
+
+
+def test_a_cut_storage_file_is_an_error_naming_the_bag_and_the_repair(tmp_path):
+    bag = _small_bag(tmp_path / 'cut')
+    mcap = bag / 'cut.mcap'
+    os.truncate(mcap, mcap.stat().st_size - 40)               # the footer is gone
+    for read in (lambda: list(bagio.read_messages(bag)), lambda: list(bagio.read_raw(bag)),
+                 lambda: bagio.topic_counts(bag)):
+        with pytest.raises(bagio.BagError, match=rf'{bag}: the storage file is cut or damaged'
+                                                 rf'.*ros2 bag reindex {bag}'):
+            read()
+    assert bagio.reindex(bag).message_count == 12             # the salvage it names works
+
+
+def test_counts_that_disagree_with_metadata_are_an_error_naming_the_topic(tmp_path):
+    bag = _small_bag(tmp_path / 'edited')
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())
+    meta['rosbag2_bagfile_information']['topics_with_message_count'][0]['message_count'] = 20
+    (bag / 'metadata.yaml').write_text(yaml.safe_dump(meta))
+    with pytest.raises(bagio.BagError, match='metadata.yaml says /swarm/broadcast has 20 '
+                                             'messages, the storage file holds 12'):
+        list(bagio.read_messages(bag))
+    # one topic asked for by name: read as it is
+    assert len(list(bagio.read_messages(bag, ['/swarm/broadcast']))) == 12

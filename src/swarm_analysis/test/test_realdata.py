@@ -2,6 +2,7 @@
 
 import hashlib
 from pathlib import Path
+import re
 
 import numpy as np
 import pytest
@@ -155,3 +156,53 @@ def test_real_files_read():
     assert sorted(set(rec.robot.tolist())) == [1, 2, 3, 4, 5]
     assert np.all(np.isfinite(rec.energy))
     assert vibrating(rec, w).sum() == 1684
+
+
+def _real_excerpt(tmp_path, n_lines=400):
+    """The first n_lines lines of CAL_1.csv (header included), as a file of its own."""
+    lines = (DATA / 'CAL_1.csv').read_text().splitlines(keepends=True)[:n_lines]
+    path = tmp_path / 'excerpt.csv'
+    path.write_text(''.join(lines))
+    return path, lines
+
+
+def test_a_real_csv_cut_in_the_middle_of_a_row_names_the_line(tmp_path):
+    path, lines = _real_excerpt(tmp_path)
+    assert len(read_real_csv(path)) == sum(',None,' not in x for x in lines[1:])
+    text = ''.join(lines)
+    cut = text.index(',', len(''.join(lines[:200])) + 20)   # inside line 201, after a comma
+    path.write_text(text[:cut])
+    with pytest.raises(ValueError, match=r'excerpt\.csv:201: \d+ field\(s\), the header has 15'):
+        read_real_csv(path)
+    path.write_text(text[:-3])                                # inside the last field
+    with pytest.raises(ValueError, match=r'excerpt\.csv:400: the last line has no line end'):
+        read_real_csv(path)
+
+
+@pytest.mark.parametrize('column,value,message', [
+    ('X Meter', 'abc', "X Meter='abc' is not a number"),
+    ('X Meter', '7.5', "X Meter='7.5' is not a number in"),
+    ('ROV Number', '2.5', "ROV Number='2.5' is not an integer"),
+    ('Timestamp', '-1.0', "Timestamp='-1.0' is not a number in"),
+])
+def test_a_bad_value_in_a_real_csv_names_its_line(tmp_path, column, value, message):
+    path, lines = _real_excerpt(tmp_path)
+    header = lines[0].rstrip('\n').split(',')
+    row = lines[150].rstrip('\n').split(',')
+    row[header.index(column)] = value
+    lines[150] = ','.join(row) + '\n'
+    path.write_text(''.join(lines))
+    with pytest.raises(ValueError, match=rf'excerpt\.csv:151: {re.escape(message)}'):
+        read_real_csv(path)
+
+
+def test_calibrate_threshold_refuses_a_cut_csv_naming_the_line(tmp_path, capsys):
+    from swarm_analysis.cli import main
+
+    path, lines = _real_excerpt(tmp_path, 3000)
+    text = ''.join(lines)
+    path.write_text(text[:len(text) // 2])
+    line = text[:len(text) // 2].count('\n') + 1
+    assert main(['calibrate-threshold', '--data', str(path), '--world',
+                 str(DATA / 'world.txt'), '--json']) == 2
+    assert f'excerpt.csv:{line}:' in capsys.readouterr().err

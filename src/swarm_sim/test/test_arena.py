@@ -56,6 +56,31 @@ def test_save_load_roundtrip(tmp_path):
         load_world(tmp_path / 'bad.txt')
 
 
+@pytest.mark.parametrize('text,line,message', [
+    ('1,0\n3,0\n0,\n', 3, 'expected two integers'),        # a row cut after its comma
+    ('1,0\n3,0\n0,1', 3, 'has no line end'),               # cut inside the last line
+    ('1,0\n3,1\n1,0\n', 3, r'listed again \(first on line 1\)'),
+    ('1,0\n# a comment\n2\n', 3, 'expected "column,row"'),
+    ('1,0\nx,1\n', 2, 'expected two integers'),
+])
+def test_a_cut_or_inconsistent_world_file_names_the_line(tmp_path, text, line, message):
+    path = tmp_path / 'world.txt'
+    path.write_text(text)
+    with pytest.raises(ValueError, match=rf'world\.txt:{line}: .*{message}'):
+        load_world(path)
+
+
+def test_every_prefix_of_the_real_world_file_cut_inside_a_line_is_refused(tmp_path):
+    text = WORLD_TXT.read_text()
+    for cut in range(1, len(text)):
+        if text[cut - 1] == '\n' or text[cut - 1:].startswith(('#', ' ')) or \
+                text[:cut].rsplit('\n', 1)[-1].startswith('#'):
+            continue  # a cut at a line end or inside the trailing comment loses nothing
+        (tmp_path / 'w.txt').write_text(text[:cut])
+        with pytest.raises(ValueError):
+            load_world(tmp_path / 'w.txt')
+
+
 @pytest.mark.parametrize('fill,k', [(0.44, 11), (0.48, 12), (0.52, 13), (0.56, 14), (0.0, 0),
                                     (1.0, 25)])
 def test_random_pattern_exact_count(fill, k):

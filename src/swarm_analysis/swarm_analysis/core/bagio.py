@@ -594,35 +594,60 @@ def _require_metadata(bag: Path) -> None:
             f"'ros2 bag reindex {bag}' (swarm_analysis.core.bagio.reindex) to rebuild it.")
 
 
-def read_raw(bag: str | os.PathLike, topics: Iterable[str] | None = None) -> Iterator[RawRecord]:
-    """The recorded bytes of a bag in time order, optionally only of ``topics``."""
-    from rosbags.rosbag2 import Reader
+def _damaged(bag: Path, exc: Exception) -> BagError:
+    return BagError(f'{bag}: the storage file is cut or damaged ({type(exc).__name__}: {exc}); '
+                    f"'ros2 bag reindex {bag}' salvages every complete record")
 
-    bag = Path(bag)
+
+def _check_counts(bag: Path, seen: dict[str, int]) -> None:
+    """Every topic holds the messages metadata.yaml says it does (BagError naming the first)."""
+    for t in bag_summary(bag).topics:
+        if seen.get(t.name, 0) != t.count:
+            raise BagError(f'{bag}: metadata.yaml says {t.name} has {t.count} messages, the '
+                           f'storage file holds {seen.get(t.name, 0)}: the bag is inconsistent '
+                           f"('ros2 bag reindex {bag}' rebuilds metadata.yaml from the storage)")
+
+
+def _iterate(bag: Path, topics: Iterable[str] | None, deserialize: bool) -> Iterator:
+    """(connection, timestamp, data or message) of a bag, whole-bag checks included.
+
+    Errors of the storage reader become BagError naming the bag; read whole (``topics`` None),
+    the per-topic counts must equal metadata.yaml's.
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
     _require_metadata(bag)
     wanted = None if topics is None else set(topics)
-    with Reader(bag) as reader:
-        conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-        if not conns:
-            return
-        for conn, ts, data in reader.messages(connections=conns):
-            yield RawRecord(conn.topic, conn.msgtype, ts, bytes(data))
+    seen: dict[str, int] = {}
+    try:
+        with AnyReader([bag]) as reader:
+            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            if conns:
+                for conn, ts, data in reader.messages(connections=conns):
+                    seen[conn.topic] = seen.get(conn.topic, 0) + 1
+                    yield conn, ts, (reader.deserialize(data, conn.msgtype) if deserialize
+                                     else bytes(data))
+    except (AnyReaderError, ReaderError, struct.error, EOFError, IndexError) as exc:
+        raise _damaged(bag, exc) from None
+    if wanted is None:
+        _check_counts(bag, seen)
+
+
+def read_raw(bag: str | os.PathLike, topics: Iterable[str] | None = None) -> Iterator[RawRecord]:
+    """The recorded bytes of a bag in time order, optionally only of ``topics``."""
+    for conn, ts, data in _iterate(Path(bag), topics, deserialize=False):
+        yield RawRecord(conn.topic, conn.msgtype, ts, data)
 
 
 def read_messages(bag: str | os.PathLike,
                   topics: Iterable[str] | None = None) -> Iterator[Record]:
-    """The messages of a bag in time order, deserialised with the definitions in the bag."""
-    from rosbags.highlevel import AnyReader
+    """The messages of a bag in time order, deserialised with the definitions in the bag.
 
-    bag = Path(bag)
-    _require_metadata(bag)
-    wanted = None if topics is None else set(topics)
-    with AnyReader([bag]) as reader:
-        conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-        if not conns:
-            return
-        for conn, ts, data in reader.messages(connections=conns):
-            yield Record(conn.topic, conn.msgtype, ts, reader.deserialize(data, conn.msgtype))
+    A cut or damaged storage file, or (reading every topic) counts that differ from
+    metadata.yaml's, is a BagError naming the bag and the topic.
+    """
+    for conn, ts, msg in _iterate(Path(bag), topics, deserialize=True):
+        yield Record(conn.topic, conn.msgtype, ts, msg)
 
 
 def topic_counts(bag: str | os.PathLike) -> dict[str, int]:
@@ -632,11 +657,14 @@ def topic_counts(bag: str | os.PathLike) -> dict[str, int]:
     bag = Path(bag)
     _require_metadata(bag)
     counts: dict[str, int] = {}
-    with Reader(bag) as reader:
-        for conn in reader.connections:
-            counts.setdefault(conn.topic, 0)
-        for conn, _ts, _data in reader.messages():
-            counts[conn.topic] += 1
+    try:
+        with Reader(bag) as reader:
+            for conn in reader.connections:
+                counts.setdefault(conn.topic, 0)
+            for conn, _ts, _data in reader.messages():
+                counts[conn.topic] += 1
+    except (ReaderError, struct.error, EOFError, IndexError) as exc:
+        raise _damaged(bag, exc) from None
     return counts
 
 

@@ -39,6 +39,7 @@ Readers:
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -191,14 +192,75 @@ def concat(records: Sequence[SampleRecords]) -> SampleRecords:
                          **{c: np.concatenate(parts[c]) for c in COLUMNS})
 
 
+def check_csv_shape(path: str | Path) -> list[str]:
+    """The header of a CSV file whose every row has the header's number of fields.
+
+    ValueError naming the first line that does not (a row cut short, a file truncated in the
+    middle of a row, a stray separator), or the last line when it has no line end (a file cut
+    inside its last row). Quoted fields are honoured (the csv module's parser).
+    """
+    path = Path(path)
+    with path.open(newline='') as fh:
+        reader = csv.reader(fh)
+        try:
+            header = next(reader)
+        except StopIteration:
+            raise ValueError(f'{path}: empty file, no header line') from None
+        n = len(header)
+        for row in reader:
+            if len(row) != n and row:
+                raise ValueError(f'{path}:{reader.line_num}: {len(row)} field(s), the header '
+                                 f'has {n}: the row is cut short or damaged')
+    with path.open('rb') as fh:
+        size = fh.seek(0, 2)
+        last = fh.seek(size - 1) is not None and fh.read(1) if size else b'\n'
+        if last not in (b'\n', b'\r'):
+            raise ValueError(f'{path}:{reader.line_num}: the last line has no line end: the '
+                             'file is cut inside its last row')
+    return header
+
+
+def _numeric(df: pd.DataFrame, path: Path, column: str, *, integer: bool = False,
+             lo: float = -np.inf, hi: float = np.inf, missing_ok: bool = False) -> np.ndarray:
+    """A column as floats; ValueError naming the line (header = line 1) of the first bad value."""
+    raw = df[column]
+    values = pd.to_numeric(raw, errors='coerce').to_numpy(dtype=float)
+    bad = ~np.isfinite(values) & ~(missing_ok & raw.isna().to_numpy())
+    bad |= np.isfinite(values) & ((values < lo) | (values > hi))
+    if integer:
+        bad |= np.isfinite(values) & (values != np.round(values))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        what = 'an integer' if integer else 'a number'
+        raise ValueError(f'{path}:{df.index[i] + 2}: {column}={raw.iloc[i]!r} is not {what} in '
+                         f'[{lo:g}, {hi:g}]')
+    return values
+
+
 def read_real_csv(path: str | Path, run_name: str | None = None, size_m: float = 1.0,
                   tiles_per_side: int = 5) -> SampleRecords:
-    """The vibration samples of one run of the authors' CSV (rows with an Energy value)."""
+    """The vibration samples of one run of the authors' CSV (rows with an Energy value).
+
+    The whole file is checked first: every row complete (``check_csv_shape``), and on every row
+    a finite Timestamp >= 0, a robot number >= 1, positions inside the arena (a 0.1 m margin
+    for the tracker's error), and Energy, Alpha, Beta (>= 0) and Belief (in [0, 1]) either
+    numbers or missing (``None``); a bad value is a ValueError naming its line.
+    """
     path = Path(path)
-    df = pd.read_csv(path, na_values=['None'], keep_default_na=True)
-    missing = [c for c in REAL_CSV_COLUMNS if c not in df.columns]
+    header = check_csv_shape(path)
+    missing = [c for c in REAL_CSV_COLUMNS if c not in header]
     if missing:
         raise ValueError(f'{path}: not a real-swarm CSV, column(s) {missing} missing')
+    df = pd.read_csv(path, na_values=['None'], keep_default_na=True, dtype=str)
+    margin = 0.1
+    _numeric(df, path, 'Timestamp', lo=0.0)
+    _numeric(df, path, 'ROV Number', integer=True, lo=1, hi=10**6)
+    for col in ('X Meter', 'Y Meter'):
+        _numeric(df, path, col, lo=-margin, hi=size_m + margin)
+    _numeric(df, path, 'Energy', lo=0.0, missing_ok=True)
+    for col, lo, hi in (('Alpha', 0.0, np.inf), ('Beta', 0.0, np.inf), ('Belief', 0.0, 1.0)):
+        _numeric(df, path, col, lo=lo, hi=hi, missing_ok=True)
+    df = pd.read_csv(path, na_values=['None'], keep_default_na=True)
     df = df[df['Energy'].notna()]
     df = df.sort_values(['ROV Number', 'Timestamp'], kind='stable')
     cols = {ours: df[theirs].to_numpy(dtype=float) for theirs, ours in REAL_CSV_COLUMNS.items()}
@@ -253,6 +315,7 @@ def read_records(path: str | Path, size_m: float = 1.0, tiles_per_side: int = 5
     if path.suffix == '.parquet':
         df = pd.read_parquet(path)
     else:
+        check_csv_shape(path)
         df = pd.read_csv(path, na_values=['None'])
     return SampleRecords.from_frame(df, size_m, tiles_per_side)
 

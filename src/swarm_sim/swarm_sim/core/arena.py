@@ -111,11 +111,19 @@ def random_pattern(fill: float, rng: np.random.Generator,
 def load_world(path, arena: ArenaParams = ArenaParams()) -> np.ndarray:
     """Read a ``world.txt``: one ``column,row`` of a vibrating tile a line, ``#`` comments.
 
-    Returns the bool pattern ``(tiles, tiles)`` indexed ``[row, col]``.
+    Returns the bool pattern ``(tiles, tiles)`` indexed ``[row, col]``. The whole file is
+    checked: a line that is not two integers in range, a tile listed twice, or a last line
+    without its line end (a file cut inside it) is a ValueError naming the line.
     """
     k = arena.tiles_per_side
     pattern = np.zeros((k, k), dtype=bool)
-    for lineno, raw in enumerate(Path(path).read_text().splitlines(), start=1):
+    text = Path(path).read_text()
+    lines = text.splitlines()
+    if text and not text.endswith(('\n', '\r')) and lines[-1].split('#', 1)[0].strip():
+        raise ValueError(f'{path}:{len(lines)}: the last line {lines[-1]!r} has no line end: '
+                         'the file is cut inside it')
+    first: dict[tuple[int, int], int] = {}
+    for lineno, raw in enumerate(lines, start=1):
         line = raw.split('#', 1)[0].strip()
         if not line:
             continue
@@ -129,6 +137,10 @@ def load_world(path, arena: ArenaParams = ArenaParams()) -> np.ndarray:
         if not (0 <= col < k and 0 <= row < k):
             raise ValueError(f'{path}:{lineno}: tile ({col}, {row}) is out of range: column '
                              f'and row must be in [0, {k - 1}]')
+        if (col, row) in first:
+            raise ValueError(f'{path}:{lineno}: tile ({col}, {row}) is listed again (first on '
+                             f'line {first[(col, row)]})')
+        first[(col, row)] = lineno
         pattern[row, col] = True
     return pattern
 
