@@ -130,16 +130,27 @@ def test_bridge_publishes_trial_time_and_the_arena_of_a_world_file(ctx, tmp_path
         Parameter('publish_clock', value=True), Parameter('world_file', value=str(world)),
         Parameter('time_scale', value=rtf),
         Parameter('use_sim_time', value=True)])          # ignored: it is the clock
+    # what the bridge publishes, with its own trial time and the wall time at that moment:
+    # timing judged where it is made, not after a busy executor delivered it to the probe
+    published = []
+    publish = bridge._publish
+
+    def spy(pub, msg):
+        published.append((pub, bridge.now(), time.monotonic(), msg))
+        return publish(pub, msg)
+
+    bridge._publish = spy
     probe = Probe(ctx)
     ex = SingleThreadedExecutor(context=ctx)
     for n in (swarm, bridge, probe.node):
         ex.add_node(n)
     try:
+        # generous deadline: 30 chunks and 50 clocks take ~3 s; a busy machine takes longer
         assert spin_until(ex, lambda: len(probe.accel) >= 30 and len(probe.clock) >= 50
-                          and probe.arena, 8.0)
-        with probe.lock:
-            clocks = [(w, _s(m.clock)) for w, m in probe.clock]
-            accel = list(probe.accel)
+                          and probe.arena, 60.0)
+        clocks = [(w, _s(m.clock)) for pub, _t, w, m in list(published)
+                  if pub is bridge.clock_pub]
+        accel = [(now, m) for _pub, now, _w, m in list(published) if isinstance(m, AccelChunk)]
         (_, arena), = probe.arena
         # the tile map of the file: index row * 5 + col of (col, row) = (0,0), (4,4), (2,3)
         assert [i for i, v in enumerate(arena.vibrating) if v] == [0, 17, 24]
@@ -152,13 +163,12 @@ def test_bridge_publishes_trial_time_and_the_arena_of_a_world_file(ctx, tmp_path
         rate = (t[-1] - t[0]) / (clocks[-1][0] - clocks[0][0])
         assert rate == pytest.approx(rtf, rel=0.1)
         # sample stamps are on that clock: the last sample of a chunk (13 at 350 Hz of trial
-        # time) was taken before the chunk arrived, and not long before (up to 20 ms "after"
-        # while the stamp filter converges: it starts from the first packet's delay and slews
-        # by 0.1 ms a packet)
-        # (trial time at a wall instant w: rtf * w + the offset of the least delayed /clock)
-        offset = max(c - rtf * w for w, c in clocks)
-        for w, m in accel[5:]:
-            age = rtf * w + offset - (_s(m.header.stamp) + 12 / 350)
+        # time) was taken before the bridge published the chunk, and not long before (up to
+        # 20 ms "after" while the stamp filter converges: it starts from the first packet's
+        # delay and slews by 0.1 ms a packet)
+        # (the bridge's trial time when it published the chunk)
+        for now, m in accel[5:]:
+            age = now - (_s(m.header.stamp) + 12 / 350)
             assert -0.02 < age < 0.3 * rtf, age
         assert bridge.get_parameter('use_sim_time').value is False
     finally:
