@@ -1,8 +1,9 @@
 """The repository names no machine folder: every file is found relative to the repository.
 
 Greps every tracked text file (code, tests, scripts, docs, configuration) for absolute paths
-into machine folders (`/work/`, `/home/`, `/root/`, `/tmp/`), which hold in one checkout on one
-machine only. A test's scratch folder is pytest's `tmp_path`; a data set lives under `data/`.
+into machine folders (the file-system root's work, home, root and tmp folders), which hold in
+one checkout on one machine only. A test's scratch folder is pytest's `tmp_path`; a data set
+lives under `data/`.
 """
 
 from pathlib import Path
@@ -34,12 +35,17 @@ def machine_paths(text):
             if MACHINE_PATH.search(line)]
 
 
+def _root(name: str) -> str:
+    """'/<name>/' (built, so this file does not name a machine folder itself)."""
+    return '/' + name + '/'
+
+
 def test_the_pattern_finds_machine_paths_and_only_those():
-    assert machine_paths("DATA = Path('/work/shared/data')") == [
-        (1, "DATA = Path('/work/shared/data')")]
-    assert [n for n, _ in machine_paths('a\ncd /home/me/x\n--out /tmp/mini\n/root/.x')] == [
-        2, 3, 4]
-    for fine in ('src/home/x.py', 'https://example.org/tmp/x', 'data/real-calibration/',
+    line = f"DATA = Path('{_root('work')}shared/data')"
+    assert machine_paths(line) == [(1, line)]
+    text = f"a\ncd {_root('home')}me/x\n--out {_root('tmp')}mini\n{_root('root')}.x"
+    assert [n for n, _ in machine_paths(text)] == [2, 3, 4]
+    for fine in ('src/home/x.py', f'https://example.org{_root("tmp")}x', 'data/real-calibration/',
                  '~/work/x', '../shared/data/', 'rm -rf "$tmp_dir"/x'):
         assert machine_paths(fine) == [], fine
 
