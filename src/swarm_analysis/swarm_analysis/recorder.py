@@ -194,10 +194,11 @@ class Recorder(Node):
     @property
     def stats(self) -> dict:
         """Per topic: messages received, messages the middleware reported lost, publishers."""
-        return {'topics': {topic: {'received': self._received[topic],
-                                   'lost': self._lost[topic],
-                                   'publishers': self._publishers_seen[topic]}
-                           for topic in self._subs},
+        # the executor thread may add a topic meanwhile: iterate over a copy of the names
+        return {'topics': {topic: {'received': self._received.get(topic, 0),
+                                   'lost': self._lost.get(topic, 0),
+                                   'publishers': self._publishers_seen.get(topic, 0)}
+                           for topic in list(self._subs)},
                 'lost': 'messages a publisher sent that never arrived (gaps in its sequence '
                         'numbers, reported by the middleware)'}
 
@@ -306,10 +307,14 @@ class Recorder(Node):
         period = self.options.flush_period_s
         next_flush = time.monotonic() + period
         while not self._stop.wait(min(0.05, period)):
-            self._drain()
-            if time.monotonic() >= next_flush:
-                self.flush()
-                next_flush = time.monotonic() + period
+            try:
+                self._drain()
+                if time.monotonic() >= next_flush:
+                    self.flush()
+                    next_flush = time.monotonic() + period
+            except Exception as exc:  # noqa: BLE001 - a full disk must not kill the thread
+                self.get_logger().error(f'writing the bag failed: {exc}',
+                                        throttle_duration_sec=5.0)
 
     def flush(self) -> None:
         """Write what is queued and make the bag complete on disk now."""
