@@ -5,18 +5,17 @@ import math
 import time
 import urllib.request
 
+from geometry_msgs.msg import Pose, PoseArray
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from visualization_msgs.msg import MarkerArray
 
-rclpy = pytest.importorskip('rclpy')
-from geometry_msgs.msg import Pose, PoseArray  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from visualization_msgs.msg import MarkerArray  # noqa: E402
-
-from swarm_analysis.dashboard import Dashboard  # noqa: E402
-from swarm_msgs.msg import Arena, RobotState  # noqa: E402
-from swarm_robot import qos  # noqa: E402
+from swarm_analysis.dashboard import Dashboard
+from swarm_msgs.msg import Arena, RobotState
+from swarm_robot import qos
 
 pytestmark = pytest.mark.ros
 DEADLINE_S = 30.0
