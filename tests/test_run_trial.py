@@ -7,6 +7,7 @@ import signal
 import subprocess
 import time
 
+import numpy as np
 from procs import read_bag, ROOT, wait_until
 import pytest
 
@@ -111,15 +112,17 @@ def test_result_json_matches_the_trial_result_in_the_bag(trial):
     assert res.fill == pytest.approx(arena.fill) and sum(arena.vibrating) == 12
 
 
-def test_bad_arguments_are_named():
+def test_bad_arguments_are_named(tmp_path):
+    never = tmp_path / 'never'
     r = subprocess.run(['bash', str(SCRIPT), '--strategy', 'bold', '--fill', '0.5', '--seed',
-                        '1', '--robots', '5', '--out', '/tmp/never'], capture_output=True,
+                        '1', '--robots', '5', '--out', str(never)], capture_output=True,
                        text=True, timeout=30)
     assert r.returncode == 2 and "--strategy 'bold' is not allowed" in r.stderr
     r = subprocess.run(['bash', str(SCRIPT), '--strategy', 'none', '--fill', '1.5', '--seed',
-                        '1', '--robots', '5', '--out', '/tmp/never'], capture_output=True,
+                        '1', '--robots', '5', '--out', str(never)], capture_output=True,
                        text=True, timeout=30)
     assert r.returncode == 2 and "--fill '1.5'" in r.stderr
+    assert not never.exists()
 
 
 def test_killing_a_robot_ends_the_trial_with_a_clear_error(tmp_path):
@@ -162,6 +165,7 @@ def test_the_bag_reads_as_sample_records_for_the_analyses(trial):
     """A recorded live trial is one more source of SampleRecords (issue 9): one sample per own
     observation of each robot, positions from the ground truth, usable as either side of the
     similarity measures."""
+    from swarm_analysis.core.data import real_calibration_dir
     from swarm_analysis.core.realdata import load_records
 
     out, _ = trial
@@ -173,13 +177,33 @@ def test_the_bag_reads_as_sample_records_for_the_analyses(trial):
         assert mine.sum() == last.own_observations
         assert rec.obs[mine].sum() == last.own_positive
     assert ((rec.x > 0) & (rec.x < 1) & (rec.y > 0) & (rec.y < 1)).all()
-    r = subprocess.run(['swarm-analysis', 'similarity', '--real', str(out / 'bag'), '--sim',
+    # the bag as the simulated side against a real run. Expected from the parameters
+    # (tests/data/fast_params.yaml): a sample at most every tau = 0.6 s of the robot's clock, on
+    # the sim's 0.05 s steps, so each robot's mean gap, (last - first) / (n - 1), is at least
+    # 0.6 - 0.05 s; on an idle machine all gaps are in [0.6, 0.65] s, with both cores busy the
+    # robots fell behind the free-running sim and the mean was 0.72 s, so the upper bound is a
+    # generous 2 tau. A sample's time in the bag is that of the state reporting it: a robot can
+    # report several windows in one state (gaps of 0, then longer ones), which moves single
+    # gaps between bins (seen: 54 % in the 0.5-1.0 s bin with both cores busy), not the mean
+    real = real_calibration_dir() / 'CAL_1.csv'
+    r = subprocess.run(['swarm-analysis', 'similarity', '--real', str(real), '--sim',
                         str(out / 'bag'), '--json'], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 0, r.stderr
     sim = json.loads(r.stdout)
-    assert sim['r_time_between_samples'] == pytest.approx(1.0)
-    assert sim['r_distance_between_samples'] == pytest.approx(1.0)
+    states = [msgs[f'/robot_{rid}/state'][-1] for rid in (1, 2, 3)]
+    assert sim['counts']['samples_sim'] == sum(s.own_observations for s in states)
+    assert sim['counts']['gaps_sim'] == sum(s.own_observations - 1 for s in states)
+    v = sim['vectors']
+    assert sum(v['time_sim']) == pytest.approx(1.0)             # no gap beyond 15 s
+    edges = np.array(v['time_edges'])
+    hist_mean = float(np.dot(v['time_sim'], (edges[1:] + edges[:-1]) / 2))
+    for rid in (1, 2, 3):
+        t = np.sort(rec.t[rec.robot == rid])
+        assert 0.6 - 0.05 <= (t[-1] - t[0]) / (len(t) - 1) <= 2 * 0.6, rid
+    # bin centres: a gap in [0.6, 0.65] counts as 0.75 s; with gaps moved between bins the mean
+    # of the centres stays within a bin width (0.5 s) of the mean gap
+    assert 0.6 - 0.05 - 0.5 <= hist_mean <= 2 * 0.6 + 0.5, hist_mean
 
 
 def test_lockstep_trial_waits_for_every_robot(tmp_path):

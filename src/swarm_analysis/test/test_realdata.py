@@ -1,10 +1,13 @@
 """Tests of swarm_analysis.core.realdata (record type, readers)."""
 
+import hashlib
 from pathlib import Path
+import re
 
 import numpy as np
 import pytest
 
+from swarm_analysis.core.data import real_calibration_dir, repo_root
 from swarm_analysis.core.realdata import (
     concat,
     json_safe,
@@ -17,7 +20,7 @@ from swarm_analysis.core.realdata import (
     write_records,
 )
 
-DATA = Path('/work/shared/data/real-calibration')
+DATA = real_calibration_dir()
 
 HEADER = (',Timestamp,ROV Number,Marker ID,X Meter,Y Meter,Energy,Alpha,Beta,Belief,d_f,'
           'Swarm Send,Swarm Recv,Collision Time,Sense Time\n')
@@ -119,7 +122,32 @@ def test_json_safe():
     assert d == {'a': None, 'b': [None, 3], 'c': [1.5]}
 
 
-@pytest.mark.skipif(not (DATA / 'CAL_1.csv').exists(), reason='real data not present')
+# sizes and sha256 of the upstream files (data/real-calibration/README.md)
+RECORDED = {
+    'CAL_1.csv': (2874768, '20841edb003f9f87dd639ff7202d4fdbc5fba9cc6c8f9cf522f2a0cfec0bf77e'),
+    'CAL_2.csv': (2873715, '59f1463d7c0a7510b8b215c529dafd845d54960d0f48868091560a63b1a007da'),
+    'world.txt': (53, '9fc6f7851ca22376d777e8c1612967fe05306dce71e0b3482ac401572c75708e'),
+}
+
+
+def test_real_calibration_files_are_the_recorded_ones():
+    assert DATA == real_calibration_dir()
+    assert DATA.relative_to(repo_root()) == Path('data/real-calibration')
+    for name, (size, digest) in RECORDED.items():
+        blob = (DATA / name).read_bytes()
+        assert (len(blob), hashlib.sha256(blob).hexdigest()) == (size, digest), name
+    readme = (DATA / 'README.md').read_text()
+    assert 'ThiemenSiemensmaRUG/RugBotSim' in readme and 'd6c9bae' in readme
+    assert '## Licence' in readme
+
+
+def test_missing_real_data_is_an_error_naming_the_files(tmp_path, monkeypatch):
+    (tmp_path / 'CAL_1.csv').write_text('')
+    monkeypatch.setenv('SWARM_REAL_CALIBRATION_DIR', str(tmp_path))
+    with pytest.raises(FileNotFoundError, match=r'CAL_2\.csv, world\.txt not in'):
+        real_calibration_dir()
+
+
 def test_real_files_read():
     w = read_world(DATA / 'world.txt')
     assert w.sum() == 12
@@ -128,3 +156,53 @@ def test_real_files_read():
     assert sorted(set(rec.robot.tolist())) == [1, 2, 3, 4, 5]
     assert np.all(np.isfinite(rec.energy))
     assert vibrating(rec, w).sum() == 1684
+
+
+def _real_excerpt(tmp_path, n_lines=400):
+    """The first n_lines lines of CAL_1.csv (header included), as a file of its own."""
+    lines = (DATA / 'CAL_1.csv').read_text().splitlines(keepends=True)[:n_lines]
+    path = tmp_path / 'excerpt.csv'
+    path.write_text(''.join(lines))
+    return path, lines
+
+
+def test_a_real_csv_cut_in_the_middle_of_a_row_names_the_line(tmp_path):
+    path, lines = _real_excerpt(tmp_path)
+    assert len(read_real_csv(path)) == sum(',None,' not in x for x in lines[1:])
+    text = ''.join(lines)
+    cut = text.index(',', len(''.join(lines[:200])) + 20)   # inside line 201, after a comma
+    path.write_text(text[:cut])
+    with pytest.raises(ValueError, match=r'excerpt\.csv:201: \d+ field\(s\), the header has 15'):
+        read_real_csv(path)
+    path.write_text(text[:-3])                                # inside the last field
+    with pytest.raises(ValueError, match=r'excerpt\.csv:400: the last line has no line end'):
+        read_real_csv(path)
+
+
+@pytest.mark.parametrize('column,value,message', [
+    ('X Meter', 'abc', "X Meter='abc' is not a number"),
+    ('X Meter', '7.5', "X Meter='7.5' is not a number in"),
+    ('ROV Number', '2.5', "ROV Number='2.5' is not an integer"),
+    ('Timestamp', '-1.0', "Timestamp='-1.0' is not a number in"),
+])
+def test_a_bad_value_in_a_real_csv_names_its_line(tmp_path, column, value, message):
+    path, lines = _real_excerpt(tmp_path)
+    header = lines[0].rstrip('\n').split(',')
+    row = lines[150].rstrip('\n').split(',')
+    row[header.index(column)] = value
+    lines[150] = ','.join(row) + '\n'
+    path.write_text(''.join(lines))
+    with pytest.raises(ValueError, match=rf'excerpt\.csv:151: {re.escape(message)}'):
+        read_real_csv(path)
+
+
+def test_calibrate_threshold_refuses_a_cut_csv_naming_the_line(tmp_path, capsys):
+    from swarm_analysis.cli import main
+
+    path, lines = _real_excerpt(tmp_path, 3000)
+    text = ''.join(lines)
+    path.write_text(text[:len(text) // 2])
+    line = text[:len(text) // 2].count('\n') + 1
+    assert main(['calibrate-threshold', '--data', str(path), '--world',
+                 str(DATA / 'world.txt'), '--json']) == 2
+    assert f'excerpt.csv:{line}:' in capsys.readouterr().err
