@@ -40,9 +40,7 @@ from swarm_robot.core.robot import LinkParams, Robot
 from swarm_sim.core.arena import tile_index
 from swarm_sim.core.sensors import (
     AccelStream,
-    IDEAL_AMPLITUDE,
-    IDEAL_HZ,
-    STANDARD_GRAVITY,
+    ideal_az,
     uses_detector,
     Window,
 )
@@ -173,7 +171,7 @@ class LiveSim:
             col, row = tile_index(w.bodies.x, w.bodies.y, self.config.arena)
             t = t0 + np.arange(k) / rate
             vib = w.pattern[row, col].astype(float)[:, None]
-            az = STANDARD_GRAVITY + vib * IDEAL_AMPLITUDE * np.sin(2 * np.pi * IDEAL_HZ * t)
+            az = ideal_az(vib, t)
             ax = np.zeros((n, k))
             ay = np.zeros((n, k))
             az = np.broadcast_to(az, (n, k)).copy()

@@ -258,11 +258,17 @@ IDEAL_HZ = 90.0          # frequency of the ideal vibration, Hz (below the 175 H
 IDEAL_AMPLITUDE = 20.0   # its amplitude on z, m/s^2: high-passed RMS ~ 10 m/s^2
 
 
+def ideal_az(vib: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The ideal sensor's z acceleration (m/s^2): gravity plus, where ``vib`` (rows, 1) is 1,
+    the clean vibration, at sample times ``t`` (s); the window model's and the continuous
+    stream's (``live.LiveSim``)."""
+    return STANDARD_GRAVITY + vib * IDEAL_AMPLITUDE * np.sin(2 * np.pi * IDEAL_HZ * t)
+
+
 def _ideal_samples(obs: np.ndarray, sensing: SensingParams):
     m = sensing.window_n
     t = np.arange(m) / sensing.rate_hz
-    vib = obs.astype(np.float64)[:, None]
-    az = (STANDARD_GRAVITY + vib * IDEAL_AMPLITUDE * np.sin(2 * np.pi * IDEAL_HZ * t))
+    az = ideal_az(obs.astype(np.float64)[:, None], t)
     zero = np.zeros((obs.size, m), dtype=np.float32)
     return zero, zero.copy(), az.astype(np.float32)
 
