@@ -400,9 +400,9 @@ class Robot:
     def _due_energy(self, now: float) -> float | None:
         if self.sample_source == 'request':
             return self._windows.pop(self._req_seq, None)
-        t1 = self._due_since
-        if self._accel_end < t1 - 0.5 / self.cfg.sensing.rate_hz:
+        if not self._window_ready(now):
             return None
+        t1 = self._due_since
         e = self._stream_energy(t1 - self.cfg.sensing.window_s, t1)
         return None if math.isnan(e) else e
 
