@@ -226,7 +226,9 @@ class RobotNode(Node):
         if not self._matched:
             # an opinion sent before every robot's reader has matched this robot's writer
             # would never reach them (reliable, volatile): the first step waits for that
-            self._matched = self.opinion_pub.get_subscription_count() >= self.robot.n_robots
+            # every reader the graph lists (the robots, and a dashboard or recorder) matched
+            readers = max(self.robot.n_robots, self.count_subscribers('/swarm/broadcast'))
+            self._matched = self.opinion_pub.get_subscription_count() >= readers
             if not self._matched:
                 return
         if not self.robot.ready(now, sent):
