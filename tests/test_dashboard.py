@@ -157,8 +157,11 @@ def test_bag_replay_page(live, procs):
         assert wait_until(lambda: probe(browser)['sim_s'] > first['sim_s'] + 1.0, 60, 0.3)
         assert probe(browser)['replay']['speed'] == 4.0
         # seek, then pause: the clock shows the seek time and stays
-        t_seek = round(first['replay']['t0'] + 0.6 * (first['replay']['t1']
-                                                        - first['replay']['t0']), 2)
+        # hundredths of 3: away from a tie, where Python's and JavaScript's rounding to
+        # tenths differ (17.25 is 't = 17.2 s' here, 't = 17.3 s' in the page)
+        t_seek = round(round(first['replay']['t0'] + 0.6 * (first['replay']['t1']
+                                                              - first['replay']['t0']), 1)
+                       + 0.03, 2)
         browser.evaluate('window.dashboardSend("pause")')
         browser.evaluate(f'window.dashboardSend("seek", {t_seek})')
         assert wait_until(lambda: (lambda p: p['sim_s'] == pytest.approx(t_seek)
