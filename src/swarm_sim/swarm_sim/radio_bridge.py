@@ -158,6 +158,7 @@ class RadioBridge(Node):
         super().__init__('radio_bridge', **kwargs)
         self._created = time.monotonic()
         self._mono0: float | None = None         # trial time 0: the first connection
+        self._ros0_ns: int | None = None         # this node's clock then, ns
         specs = dataclass_specs(P.BridgeParams)
         values = declare(self, {k: v for k, v in specs.items() if k not in RUNTIME})
         values.update(declare(self, {k: v for k, v in specs.items() if k in RUNTIME},
@@ -263,12 +264,14 @@ class RadioBridge(Node):
 
     def _stamp(self, t: float):
         """The ROS stamp of protocol-clock instant ``t``: the trial time itself with
-        publish_clock, else this node's (wall) clock then."""
+        publish_clock, else this node's (wall) clock at the first connection plus ``t``."""
         if self.clock_cfg.publish_clock:
             return to_time(t)
-        now = self.get_clock().now().nanoseconds
-        ns = now - int(round((self.now() - t) * 1e9))
-        return Time(nanoseconds=max(ns, 0)).to_msg()
+        if self._ros0_ns is None:
+            return self.get_clock().now().to_msg()
+        # one fixed offset (this node's clock at the first connection): the same instant gets
+        # the same stamp on every topic, however late the thread that publishes it runs
+        return Time(nanoseconds=self._ros0_ns + int(round(t * 1e9))).to_msg()
 
     def _publish_clock(self) -> None:
         if not self.clock_started:
@@ -343,6 +346,7 @@ class RadioBridge(Node):
             return False
         if self._mono0 is None:
             self._mono0 = time.monotonic()    # nothing was timed before: trial time starts now
+            self._ros0_ns = self.get_clock().now().nanoseconds
         with self._port_lock:
             self._port = port
         self.decoder.reset()

@@ -23,6 +23,7 @@ from swarm_sim.radio_bridge import RadioBridge, RAW_FRAMES
 
 pytestmark = pytest.mark.ros
 G0 = 9.80665
+WAIT_S = 30.0          # deadline of every wait on an event (a loaded machine is slow)
 
 
 class Probe:
@@ -69,7 +70,7 @@ def stack():
     cmds = []
     sim = G.make_sim(2, G.StillSource(), on_command=lambda *a: cmds.append(a), seed=11,
                      idle_status_hz=5.0)
-    gw = G.VirtualGateway(sim, record=True).start()
+    gw = G.VirtualGateway(sim, record=True)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=1 + int.from_bytes(os.urandom(1), 'little') % 101)
     bridge = RadioBridge(context=ctx, parameter_overrides=[
@@ -90,6 +91,13 @@ def stack():
                     return True
         return False
 
+    # the gateway opens once the probe hears every topic: it records the trial from its
+    # first frame (the bridge retries the port every reconnect_s until then)
+    def matched():
+        return (bridge.raw_pub.get_subscription_count() >= 1
+                and all(p.get_subscription_count() >= 1 for p in bridge.accel_pub.values()))
+    assert spin_until(matched, WAIT_S), "the probe never matched the bridge's publishers"
+    gw.start()
     s = type('Stack', (), {})()
     s.gw, s.bridge, s.probe, s.cmds, s.spin_until = gw, bridge, probe, cmds, spin_until
     try:
@@ -106,7 +114,7 @@ def stack():
 def test_topics_match_sim_node_and_commands_reach_the_robot(stack):
     s, pr = stack, stack.probe
     assert s.spin_until(lambda: all(len(pr.accel[i]) >= 30 for i in (1, 2))
-                        and all(pr.tof.values()), 6.0)
+                        and all(pr.tof.values()), WAIT_S)
     for i in (1, 2):
         chunks = [m for _, m in pr.accel[i]]
         m = chunks[-1]
@@ -132,7 +140,7 @@ def test_topics_match_sim_node_and_commands_reach_the_robot(stack):
     pr.cmd[2].publish(Twist(linear=pr.cmd[2].msg_type().linear.__class__(x=0.03),
                             angular=pr.cmd[2].msg_type().angular.__class__(z=0.7)))
     got = lambda: [c for c in s.cmds if c[0] == 2 and c[2] != 0.0]  # noqa: E731
-    assert s.spin_until(lambda: got(), 3.0)
+    assert s.spin_until(lambda: got(), WAIT_S)
     assert got()[0][2:] == (pytest.approx(0.03), pytest.approx(0.7))
     # the robot's dead-man time is 1 s; the bridge refreshes at 5 Hz, so it never stops
     s.spin_until(lambda: False, 1.5)
@@ -162,7 +170,7 @@ def test_raw_frame_record_replays_to_the_published_chunks(stack):
     """Offline: the RX frames of /radio/raw_frames, with their stamps, through a fresh
     BridgeEndpoint, give the same accel chunks (seq, values, stamps) the bridge published."""
     s, pr = stack, stack.probe
-    assert s.spin_until(lambda: len(pr.accel[1]) >= 40, 6.0)
+    assert s.spin_until(lambda: len(pr.accel[1]) >= 40, WAIT_S)
     with pr.lock:
         raw = [m for _, m in pr.raw if m.direction == RadioFrame.DIRECTION_RX]
         live = {m.seq: m for _, m in pr.accel[1]}
@@ -173,50 +181,56 @@ def test_raw_frame_record_replays_to_the_published_chunks(stack):
         for e in ep.on_frame(P.decode_frame(bytes(m.data)), t):
             if isinstance(e, P.AccelEvent) and e.robot_id == 1:
                 replayed[e.chunk_seq] = e
-    common = sorted(set(live) & set(replayed))[5:]   # skip the replay clock's first packets
+    common = sorted(set(live) & set(replayed))
     assert len(common) >= 25
     for q in common:
         a, b = live[q], replayed[q]
         assert list(a.az) == list(b.az)
         stamp = a.header.stamp.sec + 1e-9 * a.header.stamp.nanosec
-        # the stamp is the clock fit's estimate from arrival times, which the bridge takes a
-        # moment apart from the record's stamp: on a busy machine they differ by a fraction of
-        # a millisecond (0.25 ms seen at load 17); well below one sample period (2.9 ms)
-        assert abs(stamp - b.t_first) < 1e-3
+        # the record holds every frame from the first, each stamped with the arrival time
+        # the bridge's endpoint was given: the replay's clock fit is the bridge's, and the
+        # stamps agree but for float rounding of absolute times (~1e-6 s of 1.7e9 s)
+        assert abs(stamp - b.t_first) < 2e-5
 
 
 def test_unplug_replug_recovers_and_loses_nothing_already_read(stack):
     s, pr = stack, stack.probe
-    assert s.spin_until(lambda: len(pr.accel[1]) >= 20, 6.0)
+    assert s.spin_until(lambda: len(pr.accel[1]) >= 20, WAIT_S)
     pr.cmd[1].publish(Twist())
     s.gw.unplug()
     t_unplug = s.gw.sim_time()
     n_before = len(pr.accel[1])
     assert s.spin_until(lambda: pr.status('radio_bridge: gateway')[1].get('connected')
-                        == 'False', 2.0)
+                        == 'False', WAIT_S)
     s.spin_until(lambda: False, 0.5)                  # robots keep streaming into the void
     s.gw.replug()
     assert s.spin_until(lambda: len(pr.accel[1]) >= n_before + 20
-                        and len(pr.accel[2]) >= n_before + 20, 6.0)
+                        and len(pr.accel[2]) >= n_before + 20, WAIT_S)
     assert s.bridge.connects == 2
     seqs = [m.seq for _, m in pr.accel[1]]
     assert seqs == sorted(set(seqs))                      # strictly increasing over the gap
     gap = max(b - a for a, b in zip(seqs, seqs[1:]))
     assert gap > 0.5 * 350 / 13 * 0.7                     # >= ~0.5 s of packets went nowhere
-    # nothing the bridge had read is lost: every frame the gateway wrote until shortly before
-    # the unplug, and everything after the replug, was published on /radio/raw_frames
+    # nothing the bridge had read is lost: /radio/raw_frames is the gateway's own stream in
+    # two unbroken runs, one up to the unplug and one from after the replug (what sat unread
+    # in the port when it closed went nowhere, however late the reader thread ran)
     raw_list = [bytes(m.data) for _, m in pr.raw if m.direction == RadioFrame.DIRECTION_RX]
-    raw = set(raw_list)
-    written = [(t, w[1:-1]) for t, w, _ in s.gw.written]
-    i0 = [w for _, w in written].index(raw_list[0])     # the probe joined a little late
-    before = [w for t, w in written[i0:] if t < t_unplug - 0.1]
-    assert before and all(w in raw for w in before)
-    t_replug = min(t for t, _, _ in s.gw.written if t > t_unplug)
-    after = [w for t, w in written if t_replug + 0.2 < t < s.gw.sim_time() - 0.3]
-    assert after and all(w in raw for w in after)
+    written = [w[1:-1] for _, w, _ in s.gw.written]
+    t_written = [t for t, _, _ in s.gw.written]
+    pos, j = [], 0
+    for r in raw_list:                   # each record at the gateway's next frame like it
+        j = written.index(r, j)
+        pos.append(j)
+        j += 1
+    breaks = [k for k in range(1, len(pos)) if pos[k] != pos[k - 1] + 1]
+    assert len(breaks) == 1, breaks
+    assert pos[0] <= 5          # the gateway's first frames may go out before the port opens
+    k = breaks[0]
+    assert t_written[pos[k - 1]] <= t_unplug < t_written[pos[k]]
+    assert len(pos) - k >= 2 * 20                  # both robots' chunks after the replug
     assert s.spin_until(lambda: pr.status('radio_bridge: robot_1')[0] is not None
                         and pr.status('radio_bridge: robot_1')[0].level
-                        == bytes([P.LEVEL_OK]), 2.0)
+                        == bytes([P.LEVEL_OK]), WAIT_S)
     _, vals = pr.status('radio_bridge: robot_1')
     assert int(vals['lost']) >= gap - 1
 
@@ -228,15 +242,24 @@ def test_silent_robot_is_reported_and_recovers(stack):
     assert all(r.successful for r in res)
     bad = s.bridge.set_parameters([Parameter('lost_after_s', value=0.1)])
     assert not bad[0].successful and 'lost_after_s=0.1 is out of range' in bad[0].reason
-    assert s.spin_until(lambda: len(pr.accel[2]) >= 10, 6.0)
+    assert s.spin_until(lambda: len(pr.accel[2]) >= 10, WAIT_S)
+    with pr.lock:
+        n0 = len(pr.link)
     s.gw.sim.mute(2)
     level = lambda: pr.status('radio_bridge: robot_2')[0].level  # noqa: E731
-    assert s.spin_until(lambda: level() == bytes([P.LEVEL_WARN]), 2.0)
-    assert s.spin_until(lambda: level() == bytes([P.LEVEL_ERROR]), 2.0)
+
+    def levels_since_mute():
+        return [st.level for _, arr in pr.link[n0:] for st in arr.status
+                if st.name == 'radio_bridge: robot_2']
+    # silent, then lost: both reports are seen, in that order, however late the probe spins
+    assert s.spin_until(lambda: bytes([P.LEVEL_ERROR]) in levels_since_mute(), WAIT_S)
+    seen = levels_since_mute()
+    assert bytes([P.LEVEL_WARN]) in seen
+    assert seen.index(bytes([P.LEVEL_WARN])) < seen.index(bytes([P.LEVEL_ERROR]))
     assert pr.status('radio_bridge: robot_2')[0].message.startswith('lost: silent for')
     assert pr.status('radio_bridge: robot_1')[0].level == bytes([P.LEVEL_OK])
     s.gw.sim.mute(2, False)
-    assert s.spin_until(lambda: level() == bytes([P.LEVEL_OK]), 3.0)
+    assert s.spin_until(lambda: level() == bytes([P.LEVEL_OK]), WAIT_S)
 
 
 def test_bad_parameters_are_rejected_at_start():
