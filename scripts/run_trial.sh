@@ -186,8 +186,9 @@ else
     start virtual_swarm ros2 run swarm_sim virtual_swarm "${RA[@]}" -p "pty_link:=$PORT" -p "rtf:=$RTF" \
       -p "sensor:=$SENSOR" -p "world_file:=$WORLD_FILE" -p "radio_loss:=$RADIO_LOSS"
   fi
+  RAW_READERS=0; [ "$RECORD" = true ] && RAW_READERS=1  # the recorder: the bag from the first frame
   start radio_bridge ros2 run swarm_sim radio_bridge "${RA[@]}" -p "port:=$PORT" -p "publish_clock:=true" \
-    -p "time_scale:=$RTF" -p "world_file:=$WORLD_FILE"
+    -p "time_scale:=$RTF" -p "world_file:=$WORLD_FILE" -p "raw_readers:=$RAW_READERS"
 fi
 
 deadline=$(( $(date +%s) + TIMEOUT ))

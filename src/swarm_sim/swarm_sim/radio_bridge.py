@@ -62,6 +62,10 @@ Parameters (read-only unless noted; ranges enforced):
     autostart (bool, default true): send Start on connection and to robots that report idle.
     stop_on_exit (bool, default true): send Stop to every robot when the node shuts down.
     record_raw (bool, default true): publish /radio/raw_frames.
+    raw_readers (int, 0..100, default 0): the gateway's port is first opened once
+        /radio/raw_frames has matched this many readers (run_trial.sh gives 1 when it
+        records: the bag then holds the trial from its first frame), or wait_for_robots_s
+        after the start (a warning says so).
     publish_clock (bool, default false): publish /clock and stamp in trial time (see Time).
     clock_hz (double, 1..1000, default 100.0): /clock rate.
     time_scale (double, 0.1..10, default 1.0): trial seconds per wall second; only with
@@ -358,6 +362,23 @@ class RadioBridge(Node):
         self.get_logger().info(f'connected to {self.cfg.port} (connection {self.connects})')
         return True
 
+    def _raw_readers_matched(self) -> bool:
+        """Whether the first connection may be made: raw_readers readers of
+        /radio/raw_frames matched (a best-effort-free record from the first frame), or
+        wait_for_robots_s gone by."""
+        if self._mono0 is not None or self.raw_pub is None or not self.cfg.raw_readers:
+            return True
+        if self.raw_pub.get_subscription_count() >= self.cfg.raw_readers:
+            return True
+        if time.monotonic() - self._created < self.clock_cfg.wait_for_robots_s:
+            return False
+        self.get_logger().warning(
+            f'/radio/raw_frames has {self.raw_pub.get_subscription_count()} of '
+            f'raw_readers={self.cfg.raw_readers} readers after {self.clock_cfg.wait_for_robots_s}'
+            ' s: opening the port anyway (the record misses what came before its reader)',
+            throttle_duration_sec=3600.0)
+        return True
+
     def _close(self, why: str) -> None:
         self.connected = False
         with self._port_lock:
@@ -376,7 +397,7 @@ class RadioBridge(Node):
         while not self._stop.is_set():
             port = self._port
             if port is None:
-                if not self._open():
+                if not self._raw_readers_matched() or not self._open():
                     self._stop.wait(self.cfg.reconnect_s)
                 continue
             try:

@@ -1228,6 +1228,7 @@ class BridgeParams(Validated):
     autostart: bool = True
     stop_on_exit: bool = True
     record_raw: bool = True
+    raw_readers: int = 0
 
     SPECS: ClassVar[dict[str, ParamSpec]] = {
         'port': ParamSpec('str', description="the gateway's serial device"),
@@ -1259,6 +1260,10 @@ class BridgeParams(Validated):
         'autostart': ParamSpec('bool', description='start the robots on connection'),
         'stop_on_exit': ParamSpec('bool', description='stop the robots at shutdown'),
         'record_raw': ParamSpec('bool', description='publish /radio/raw_frames'),
+        'raw_readers': ParamSpec('int', 0, 100, description='the port opens once '
+                                 '/radio/raw_frames has matched this many readers (a '
+                                 'recorder: it holds the first frame), or after '
+                                 'wait_for_robots_s'),
     }
 
     def _check_together(self):
