@@ -41,6 +41,28 @@ def test_run_json_fields_and_reproducible(capsys, tmp_path):
     assert on_disk['files']['trials'] == 'trials.parquet'
 
 
+def test_a_params_files_strategy_is_kept_unless_one_is_typed(capsys, tmp_path):
+    """--params with ``strategy: positive`` runs u+ (the command's default soft does not
+    replace it); --strategy given on the command line wins; the records are those of the
+    strategy run (u+ and u- differ on these seeds)."""
+    f = tmp_path / 'p.yaml'
+    f.write_text('strategy: positive\n')
+    budget = ['--trials', '6', '--t-end', '1200', '--dt', '0.1', '--no-progress', '--workers',
+              '2']
+    from_file = _json(capsys, ['run', '--params', str(f), '--json', *budget])
+    typed = _json(capsys, ['run', '--params', str(f), '--strategy', 'none', '--json', *budget])
+    plain_pos = _json(capsys, ['run', '--strategy', 'positive', '--json', *budget])
+    plain_none = _json(capsys, ['run', '--strategy', 'none', '--json', *budget])
+    assert from_file['setting']['strategy'] == 'positive'
+    assert typed['setting']['strategy'] == 'none'
+    assert from_file['decision_time']['mean'] == plain_pos['decision_time']['mean']
+    assert typed['decision_time']['mean'] == plain_none['decision_time']['mean']
+    assert plain_pos['decision_time']['mean'] != plain_none['decision_time']['mean']
+    assert plain_pos['undecided_fraction'] == 0.0
+    # no file, no --strategy: the command's default (soft for run)
+    assert _json(capsys, ['run', '--json', *TINY])['setting']['strategy'] == 'soft'
+
+
 def test_compare_keyed_by_strategy_with_changes(capsys, tmp_path):
     doc = _json(capsys, ['compare', '--json', '--format', 'csv', '--out', str(tmp_path / 'c'),
                          *TINY])

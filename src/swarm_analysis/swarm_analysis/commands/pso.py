@@ -52,8 +52,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help='extra evaluations of the best share (rugbotsim: 10)')
     p.add_argument('--resume', action='store_true',
                    help='continue from the checkpoint in --out')
-    p.add_argument('--strategy', choices=STRATEGIES, default='none',
-                   help='strategy the parameters are tuned for (paper: none = u-)')
+    p.add_argument('--strategy', choices=STRATEGIES, default=None,
+                   help="strategy the parameters are tuned for (default: the --params file's "
+                        'if it sets one, else none = u-, as in the paper)')
     add_setting_args(p, strategy=False, trials=None)
     add_output_args(p)
     p.set_defaults(func=run)
@@ -76,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError('--resume needs --out DIR (the folder with checkpoint.pkl)')
     variant = args.variant or args.preset
     params = pso_params(args, variant)
-    setting = setting_from_args(args, label=f'{args.optimizer}')
+    setting = setting_from_args(args, default_strategy='none', label=f'{args.optimizer}')
     budget = params.iterations * params.trials_per_iteration
     with executor_from_args(args) as exe, progress_bar(args, budget, args.optimizer) as update:
         doc = pso.optimise(setting, args.optimizer, variant, params, args.seed, args.out,

@@ -25,6 +25,8 @@ import contextlib
 import sys
 import time
 
+import yaml
+
 from swarm_analysis.commands.progress import progress
 from swarm_analysis.core import experiments as ex
 from swarm_analysis.core import stats
@@ -61,8 +63,9 @@ def add_setting_args(p: argparse.ArgumentParser, strategy: bool = True,
     """Options that describe a setting (strategy, eta, fill, robots, preset, params, ...)."""
     specs = param_specs()
     if strategy:
-        p.add_argument('--strategy', choices=STRATEGIES, default='soft',
-                       help='none = u-, positive = u+, soft = u^s (default soft)')
+        p.add_argument('--strategy', choices=STRATEGIES, default=None,
+                       help="none = u-, positive = u+, soft = u^s (default: the --params "
+                            "file's strategy if it sets one, else soft)")
     spec_option(p, '--eta', 'eta', specs['eta'], None, "the preset's, 1000 for paper")
     if fill:
         spec_option(p, '--fill', 'fill', WorldConfig.SPECS['fill'], 0.48)
@@ -106,9 +109,24 @@ def check_trials(n: int) -> None:
         raise ValueError(f'--trials {n} is out of range: must be >= 1')
 
 
-def setting_from_args(args: argparse.Namespace, **change) -> ex.Setting:
-    """The ``Setting`` the options describe (``change`` overrides fields)."""
-    kw = dict(strategy=getattr(args, 'strategy', 'soft'), eta=args.eta,
+def params_file_strategy(path: str | None) -> str | None:
+    """The ``strategy`` a flat --params file sets, or None (no file, or no such key)."""
+    if not path:
+        return None
+    with open(path, encoding='utf-8') as fh:
+        data = yaml.safe_load(fh)
+    value = data.get('strategy') if isinstance(data, dict) else None
+    return None if value is None else str(value)
+
+
+def setting_from_args(args: argparse.Namespace, default_strategy: str = 'soft',
+                      **change) -> ex.Setting:
+    """The ``Setting`` the options describe (``change`` overrides fields). The strategy is
+    --strategy if given, else the --params file's, else ``default_strategy``: a file's
+    strategy is never replaced by a default the user did not type."""
+    strategy = (getattr(args, 'strategy', None) or params_file_strategy(args.params)
+                or default_strategy)
+    kw = dict(strategy=strategy, eta=args.eta,
               fill=getattr(args, 'fill', 0.48), robots=args.robots, loss=args.loss,
               sensor=args.sensor, dt=args.dt, t_end=args.t_end, preset=args.preset,
               params_file=args.params)
