@@ -479,10 +479,10 @@ def _report(node: SimNode):
 
 
 def main(args=None):
-    # Fast DDS sends from its own thread: the step loop does not wait for each delivery, and
-    # the sending runs on another core (docs/live-trial.md). Set before rclpy.init; an explicit
-    # RMW_FASTRTPS_PUBLICATION_MODE in the environment wins.
-    os.environ.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'ASYNCHRONOUS')
+    # publish() sends at once, as scripts/env.sh sets for every node: Fast DDS's asynchronous
+    # default queued samples that a busy sending thread then dropped for every reader
+    # (docs/bags.md). Set before rclpy.init; an explicit RMW_FASTRTPS_PUBLICATION_MODE wins.
+    os.environ.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS')
     return run_node('sim_node', SimNode, args, on_exit=_report)
 
 
