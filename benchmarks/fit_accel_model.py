@@ -276,8 +276,9 @@ def main(argv=None) -> int:
                           if r['d_lo_m'] == 0 and r['d_hi_m'] == np.inf},
                'params': {k: float(f'{v:.6g}') for k, v in params.to_dict().items()}}
         YAML_PATH.write_text('# Fitted constants of the accelerometer sensor model '
-                             '(docs/sensor-model.md).\n# Written by benchmarks/fit_accel_model'
-                             '.py --write-yaml; edit by re-running it.\n'
+                             '(docs/sensor-model.md).\n# Written by '
+                             'benchmarks/fit_accel_model.py --write-yaml; edit by re-running '
+                             'it.\n'
                              + yaml.safe_dump(doc, sort_keys=False))
         print(f'wrote {YAML_PATH}', file=sys.stderr)
     if args.write_docs:

@@ -64,7 +64,7 @@ if [ -n "$real_ros2" ]; then
 else
   cat > "$VENV/bin/ros2.new" <<WRAP
 #!/usr/bin/env bash
-# swarm-inspect ros2 front end (a stand-in for ros2cli; see tools/ros2cli/README.md)
+# swarm-inspect ros2 front end (a stand-in for ros2cli; see tools/ros2cli/main.py)
 PYTHONPATH="$ROOT/tools\${PYTHONPATH:+:\$PYTHONPATH}" exec "$VENV/bin/python" -m ros2cli "\$@"
 WRAP
   chmod +x "$VENV/bin/ros2.new"

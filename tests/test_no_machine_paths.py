@@ -45,7 +45,7 @@ def test_the_pattern_finds_machine_paths_and_only_those():
     assert machine_paths(line) == [(1, line)]
     text = f"a\ncd {_root('home')}me/x\n--out {_root('tmp')}mini\n{_root('root')}.x"
     assert [n for n, _ in machine_paths(text)] == [2, 3, 4]
-    for fine in ('src/home/x.py', f'https://example.org{_root("tmp")}x', 'data/real-calibration/',
+    for fine in ('lib/home/x.py', f'https://example.org{_root("tmp")}x', 'data/real-calibration/',
                  '~/work/x', '../shared/data/', 'rm -rf "$tmp_dir"/x'):
         assert machine_paths(fine) == [], fine
 

@@ -129,7 +129,8 @@ def test_idle_run_samples_near_uniform_and_tau_plus_pause_apart():
 
 @pytest.mark.slow
 def test_dt_convergence_small():
-    # smaller than the docs table (benchmarks/dt_convergence.py): 300 trials, theta_o = 20
+    # smaller than the table of `benchmarks/bench_batch.py dt-table` (docs/batch-engine.md):
+    # 300 trials, theta_o = 20
     cfg = _cfg('none', theta_o=20)
     means = {}
     for dt in (0.01, 0.02, 0.05):
