@@ -545,7 +545,7 @@ class SimObjective:
     """PSO / CMA-ES objective on the batch engine: c_j of simulated trials of ``setting``.
 
     One call evaluates every given position on every given slot with one ``evaluate`` call
-    (one batch per config with today's engine, one batch for all once it takes a list).
+    (one config per trial: the executor splits them into batches of mixed configs).
     The tidy trial rows of the calls since the last ``take_rows()`` are kept.
     """
 
