@@ -51,15 +51,16 @@ from swarm_analysis.core.calibration import (
 from swarm_analysis.core.realdata import concat, read_real_csv, read_world, vibrating
 from swarm_robot.core.params import SensingParams
 from swarm_robot.core.rng import Streams
-from swarm_robot.core.vibration import magnitude, rms_energy
 from swarm_sim.core import sensors
+from swarm_sim.core.kernels import ACCEL_DRAWS
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = ROOT / 'data' / 'real-calibration'
 YAML_PATH = ROOT / 'src/swarm_sim/swarm_sim/core/accel_model.yaml'
 DOC_PATH = ROOT / 'docs/sensor-model.md'
 BEGIN, END = '<!-- fit-results:begin -->', '<!-- fit-results:end -->'
-FREE = ('vib_amp_mps2', 'vib_sigma_log', 'bg_amp_mps2', 'bg_sigma_log', 'pos_sigma_m')
+FREE = ('vib_amp_mps2', 'vib_sigma_log', 'bg_amp_mps2', 'bg_sigma_log', 'pos_sigma_m',
+        'edge_max_weight')
 QUANTILES = np.arange(0.05, 0.951, 0.05)
 FIT_BANDS = (0.0, 0.01, 0.02, 0.03, 0.05, np.inf)
 
@@ -77,21 +78,19 @@ class Simulator:
 
     def __init__(self, rec, world, reps: int, seed: int, sensing: SensingParams):
         self.sensing = sensing
-        self.m = sensors.window_length(sensing)
         k = len(rec) * reps
         rng = np.random.default_rng(seed)
         self.xy = np.tile(np.stack([rec.x, rec.y], axis=1), (reps, 1))
         self.heading = rng.uniform(-np.pi, np.pi, k)
-        u = rng.random((k, sensors.N_WINDOW_HEAD_DRAWS + 3 * self.m))
-        self.draws = sensors.WindowDraws.from_uniforms(u, self.m)
+        self.u = rng.random((k, ACCEL_DRAWS))
         self.grid = sensors.pattern_grid(world, world.shape[0])
         self.trial = np.zeros(k, dtype=np.int64)
         self.reps = reps
 
     def energy(self, params: sensors.AccelModelParams) -> np.ndarray:
-        ax, ay, az = sensors.synth_from_draws(self.xy, self.heading, self.grid, self.trial,
-                                              self.draws, params, self.sensing)
-        return rms_energy(magnitude(ax, ay, az), self.sensing)
+        e, *_ = sensors.accel_from_uniforms(self.xy, self.heading, self.grid, self.trial,
+                                            self.u, sensors.accel_vector(params, self.sensing))
+        return e
 
 
 def groups(vib, d, bands=FIT_BANDS):
@@ -111,11 +110,12 @@ def make_loss(sim: Simulator, e_real, vib, d, base: sensors.AccelModelParams):
                for *_, m in gs]
 
     def unpack(z):
-        va, vs, ba, bs, ps = z
+        va, vs, ba, bs, ps, em = z
         return dataclasses.replace(base, vib_amp_mps2=float(np.exp(va)),
                                    vib_sigma_log=float(abs(vs)),
                                    bg_amp_mps2=float(np.exp(ba)), bg_sigma_log=float(abs(bs)),
-                                   pos_sigma_m=float(min(abs(ps), 0.1)))
+                                   pos_sigma_m=float(min(abs(ps), 0.1)),
+                                   edge_max_weight=float(min(abs(em), 1.0)))
 
     def loss(z):
         try:
@@ -132,10 +132,10 @@ def make_loss(sim: Simulator, e_real, vib, d, base: sensors.AccelModelParams):
 def fit(sim, e_real, vib, d, base, maxiter: int):
     loss, unpack = make_loss(sim, e_real, vib, d, base)
     z0 = np.array([np.log(base.vib_amp_mps2), base.vib_sigma_log, np.log(base.bg_amp_mps2),
-                   base.bg_sigma_log, base.pos_sigma_m])
+                   base.bg_sigma_log, base.pos_sigma_m, base.edge_max_weight])
     nfev = 0
     for _ in range(2):  # one restart from the first optimum, with a fresh simplex
-        simplex = np.vstack([z0, z0 + np.diag([0.2, 0.1, 0.2, 0.1, 0.004])])
+        simplex = np.vstack([z0, z0 + np.diag([0.2, 0.1, 0.2, 0.1, 0.004, 0.2])])
         res = minimize(loss, z0, method='Nelder-Mead',
                        options={'maxiter': maxiter, 'xatol': 1e-3, 'fatol': 1e-6,
                                 'initial_simplex': simplex})

@@ -9,8 +9,9 @@ The algorithm is the robot core itself: the trial loop (``batch_kernel.run_trial
 row, the compiled functions that ``walk.walk_step``, ``brain.observe / integrate /
 make_message`` and ``receive.RxQueue`` run for a robot node (``swarm_robot.core.kernels``);
 the physics and sensors are those of ``kinematics.drive``, ``tof.read_tof``,
-``radio.Radio.broadcast`` and the ideal / gamma sensor models (``swarm_sim.core.kernels``).
-Other sensor models (the accelerometer) are called from Python for the rows that sample.
+``radio.Radio.broadcast`` and the ideal / gamma / accelerometer sensor models
+(``swarm_sim.core.kernels``). A sensor model the loop does not compile is called from Python
+for the rows that sample.
 
 One step of ``dt`` of a trial (the state is at time t = step * dt before it):
 
@@ -122,11 +123,21 @@ def _sensor_kwargs(extra: dict | None, world: WorldConfig, cfg: RobotConfig) -> 
     return kwargs
 
 
-def _sensor_kind(sensor) -> tuple[int, np.ndarray]:
+def _sensor_kind(sensors: list) -> tuple[int, np.ndarray]:
+    """The trial loop's sensor kind and parameter vector; a model it does not compile, or
+    accelerometers whose constants differ between configs (other than the robots' threshold,
+    which the loop reads from each config), run from Python (``SENSOR_PYTHON``)."""
+    sensor = sensors[0]
     if type(sensor) is sensor_models.IdealSensor:
         return bk.SENSOR_IDEAL, np.zeros(sim_kernels.N_GAMMA)
     if type(sensor) is sensor_models.GammaSensor:
         return bk.SENSOR_GAMMA, sim_kernels.gamma_vector(sensor.params)
+    if type(sensor) is sensor_models.AccelerometerSensor:
+        vecs = [s.vector.copy() for s in sensors]
+        for v in vecs:
+            v[sim_kernels.A_THETA_E] = 0.0
+        if all(np.array_equal(v, vecs[0]) for v in vecs):
+            return bk.SENSOR_ACCEL, np.ascontiguousarray(vecs[0])
     return bk.SENSOR_PYTHON, np.zeros(sim_kernels.N_GAMMA)
 
 
@@ -219,8 +230,7 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
                for c in cfgs]
     for c, sensor in zip(cfgs, sensors):
         sensor.check_threshold(c.sensing.theta_e)
-    sensor = sensors[0]
-    sensor_kind, gp = _sensor_kind(sensor)
+    sensor_kind, gp = _sensor_kind(sensors)
     tile_m, k_tiles = float(world.arena.tile_m), int(world.arena.tiles_per_side)
 
     walk_buffer = int(min(WALK_BUFFER, max(64, WALK_BUFFER_TOTAL // n)))
@@ -268,7 +278,7 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
     scratch = (np.full(n, np.inf), np.zeros(n), np.zeros(n), np.zeros(max(pi.size, 1)),
                np.zeros(max(npair, 1), dtype=np.int64), np.zeros(ns), np.zeros(ns),
                np.zeros(ns), np.zeros(max(R, 1), dtype=np.int64), np.zeros(max(R, 1), dtype=bool),
-               np.zeros((2, 2), dtype=np.int64))
+               np.zeros((2, 2), dtype=np.int64), np.zeros(0, dtype=np.float32))
     trial_k = np.zeros(T, dtype=np.int64)
     status = np.zeros(T, dtype=np.int8)
     t_stop = np.zeros(T)
@@ -305,7 +315,9 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
             for streams, per_step in ((walk_streams, 2), (radio_streams, R - 1),
                                       (tof_streams, need_tof),
                                       (sensor_streams if sensor_kind == bk.SENSOR_GAMMA
-                                       else None, 1)):
+                                       else None, 1),
+                                      (sensor_streams if sensor_kind == bk.SENSOR_ACCEL
+                                       else None, sim_kernels.ACCEL_DRAWS)):
                 if streams is not None:
                     streams.top_up(max(per_step, streams.buffer_size // 2), rows)
             changes.ensure(2 * R * (need.size + 1))

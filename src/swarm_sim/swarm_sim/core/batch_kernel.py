@@ -4,7 +4,8 @@
 interact), step after step. Each robot's step is ``swarm_robot.core.kernels.step_row``, the
 one compiled step a live robot (``swarm_robot.core.robot.Robot``) runs too; the world around
 it is ``swarm_sim.core.kernels`` (ToF cones, ``drive_row``, ``undo_contacts``, ``radio_send``,
-the ideal and gamma sensors). Nothing of the algorithm is written here: only the world's part
+the ideal, gamma and accelerometer sensors; ``gp`` is the sensor model's parameter vector,
+``G_*`` or ``A_*``). Nothing of the algorithm is written here: only the world's part
 of a step (docs/batch-engine.md) and the bookkeeping of a batch.
 
 A trial pauses (and the call returns once every trial is paused or done) when
@@ -31,7 +32,7 @@ from swarm_sim.core import kernels as sk
 register(__file__, rk.__file__, sk.__file__)
 
 RUN, DONE, NEED_PY, AWAIT, RESUME, NEED_LOG = 0, 1, 2, 3, 4, 5
-SENSOR_IDEAL, SENSOR_GAMMA, SENSOR_PYTHON = 0, 1, 2
+SENSOR_IDEAL, SENSOR_GAMMA, SENSOR_PYTHON, SENSOR_ACCEL = 0, 1, 2, 3
 
 
 @kernel(inline=True)
@@ -174,6 +175,10 @@ def _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp
                 vib = sk.ideal_obs(x[r], y[r], grid, tile_m, k_tiles) == 1
                 e = sk.gamma_energy(vib, rk._draw(ss[0], ss[1], r), gp)
                 o = np.int64(1 if e > P[rk.P_THETA_E] else 0)
+            elif sensor_kind == SENSOR_ACCEL:
+                e = sk.accel_energy_row(x[r], y[r], body[2][r], grid, gp, tile_m, k_tiles,
+                                        ss[0], ss[1], r, scratch[11])
+                o = np.int64(1 if e > P[rk.P_THETA_E] else 0)
             else:
                 o = np.int64(obs_in[r])
             if log_samples:
@@ -253,7 +258,8 @@ def run_trials(max_steps, dt, n_steps, R, size, radius, noise_margin, exact, log
     npair = R * (R - 1) // 2
     need_radio = 0 if rp[sk.R_IDEAL] != 0.0 else R - 1
     need_tof = ca.shape[0] if tp[sk.T_NOISE_M] > 0.0 else 0
-    need_sensor = 1 if sensor_kind == SENSOR_GAMMA else 0
+    need_sensor = (1 if sensor_kind == SENSOR_GAMMA else
+                   sk.ACCEL_DRAWS if sensor_kind == SENSOR_ACCEL else 0)
     tofmin, vcmd, wcmd, d2, bad, cph, sph, tb = (scratch[0], scratch[1], scratch[2], scratch[3],
                                                  scratch[4], scratch[5], scratch[6], scratch[7])
     left = 0

@@ -8,7 +8,7 @@ functions. The formulas are documented in those modules.
 Parameter vectors: ToF ``tp`` (indices ``T_*``: cos/sin of the half field of view, range,
 sensor offset, noise sd in m, whether robots are seen) with the sensor axes' cos/sin ``ca``,
 ``sa``; radio ``rp`` (indices ``R_*``, see ``swarm_robot.core.kernels.radio_vector``); gamma
-sensor ``gp`` (``G_*``).
+sensor ``gp`` (``G_*``); accelerometer ``ap`` (``A_*``, ``sensors.accel_vector``).
 """
 
 from __future__ import annotations
@@ -38,6 +38,11 @@ N_TOF = 6
 (G_THETA_E, G_SHAPE_STILL, G_SCALE_STILL, G_LOC_STILL, G_SHAPE_VIB, G_SCALE_VIB,
  G_LOC_VIB) = range(7)
 N_GAMMA = 7
+(A_VIB_AMP, A_VIB_SIGMA, A_BG_AMP, A_BG_SIGMA, A_POS_SIGMA, A_NOISE, A_MOTOR_HZ, A_HORIZONTAL,
+ A_HALF_L, A_HALF_W, A_GRAVITY, A_LSB, A_EDGE_MAX, A_RATE_HZ, A_HP1, A_HP2, A_HP3, A_WINDOW_N,
+ A_THETA_E) = range(19)
+N_ACCEL = 19
+ACCEL_DRAWS = 6   # uniforms per window: z_vib, z_bg, pos x, pos y, phase, noise seed
 
 
 def tof_vector(p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -454,3 +459,148 @@ def discs_rows(sx, sy, cphi, sphi, cx, cy, radius, cos_h, sin_h, out):
         for k in range(cphi.shape[1]):
             out[j, k] = cone_disc(sx[j], sy[j], cphi[j, k], sphi[j, k], cx[j], cy[j], radius,
                                   cos_h, sin_h)
+
+
+# -- the accelerometer window model (sensors.AccelerometerSensor; docs/sensor-model.md) --------
+
+_U53 = 1.0 / 9007199254740992.0       # 2^-53
+_SQRT12 = math.sqrt(12.0)
+
+
+@kernel(inline=True)
+def _splitmix(state):
+    """splitmix64: (next state, 64 output bits) of a uint64 state."""
+    state = state + np.uint64(0x9E3779B97F4A7C15)
+    z = state
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return state, z ^ (z >> np.uint64(31))
+
+
+@kernel(inline=True)
+def _noise(state, sd):
+    """(next state, a white-noise value): uniform with standard deviation ``sd``, zero mean."""
+    state, z = _splitmix(state)
+    u = np.float64(z >> np.uint64(11)) * _U53
+    return state, sd * _SQRT12 * (u - 0.5)
+
+
+@kernel(inline=True)
+def accel_weight(x, y, heading, zx, zy, grid, ap, tile_m, k):
+    """Tile vibration felt at pose (x, y, heading): the footprint's four corner contacts, the
+    pose shifted by ``pos_sigma_m * (zx, zy)``; (1 - e) * mean + e * max of the contacts' tile
+    values, e = ``edge_max_weight``."""
+    ox = x + ap[A_POS_SIGMA] * zx
+    oy = y + ap[A_POS_SIGMA] * zy
+    c = math.cos(heading)
+    s = math.sin(heading)
+    hl = ap[A_HALF_L]
+    hw = ap[A_HALF_W]
+    tot = 0.0
+    top = 0.0
+    for q in range(4):
+        bx = hl if q < 2 else -hl
+        by = hw if q % 2 == 0 else -hw
+        col, row = tile_of(ox + c * bx - s * by, oy + s * bx + c * by, tile_m, k)
+        v = grid[row, col]
+        tot += v
+        if v > top:
+            top = v
+    e = ap[A_EDGE_MAX]
+    return (1.0 - e) * (tot * 0.25) + e * top
+
+
+@kernel(inline=True)
+def accel_window(x, y, heading, grid, ap, tile_m, k, u, u0, ax, ay, az, store):
+    """One sample window at a pose from the uniforms ``u[u0:u0 + ACCEL_DRAWS]``; returns the
+    robot detector's E of it (high-pass + RMS of the float32 samples' magnitude, the same
+    arithmetic as ``vibration.rms_energy``). ``store``: also write the float32 samples into
+    ``ax, ay, az`` (each of ``window_n`` entries)."""
+    z_vib = ndtri(min(max(u[u0], _TINY), 1.0 - _TINY))
+    z_bg = ndtri(min(max(u[u0 + 1], _TINY), 1.0 - _TINY))
+    zx = ndtri(min(max(u[u0 + 2], _TINY), 1.0 - _TINY))
+    zy = ndtri(min(max(u[u0 + 3], _TINY), 1.0 - _TINY))
+    phase = _TWO_PI * u[u0 + 4]
+    state = np.uint64(u[u0 + 5] * 9007199254740992.0)
+    w = accel_weight(x, y, heading, zx, zy, grid, ap, tile_m, k)
+    amp = (ap[A_VIB_AMP] * math.exp(ap[A_VIB_SIGMA] * z_vib) * w
+           + ap[A_BG_AMP] * math.exp(ap[A_BG_SIGMA] * z_bg))
+    hx = ap[A_HORIZONTAL] * amp
+    sd = ap[A_NOISE]
+    g = ap[A_GRAVITY]
+    q = ap[A_LSB]
+    m = np.int64(ap[A_WINDOW_N])
+    d = _TWO_PI * ap[A_MOTOR_HZ] / ap[A_RATE_HZ]
+    cd = math.cos(d)
+    sdl = math.sin(d)
+    cw = math.cos(phase)
+    sw = math.sin(phase)
+    b0 = ap[A_HP2]
+    b1 = ap[A_HP3]
+    den1 = -ap[A_HP1]
+    zf = 0.0
+    acc = 0.0
+    for j in range(m):
+        state, nx = _noise(state, sd)
+        state, ny = _noise(state, sd)
+        state, nz = _noise(state, sd)
+        vx = hx * cw + nx
+        vy = ny
+        vz = g + amp * sw + nz
+        if q > 0.0:
+            vx = np.rint(vx / q) * q
+            vy = np.rint(vy / q) * q
+            vz = np.rint(vz / q) * q
+        fx = np.float32(vx)
+        fy = np.float32(vy)
+        fz = np.float32(vz)
+        if store:
+            ax[j] = fx
+            ay[j] = fy
+            az[j] = fz
+        gx = np.float64(fx)
+        gy = np.float64(fy)
+        gz = np.float64(fz)
+        a = math.sqrt(gx * gx + gy * gy + gz * gz)
+        if j == 0:
+            zf = b1 * a                       # a_{-1} = a_0, a^_{-1} = 0
+        yv = zf + b0 * a                      # direct form II transposed (scipy's lfilter)
+        zf = b1 * a - den1 * yv
+        acc = acc + yv * yv
+        cw, sw = cw * cd - sw * sdl, sw * cd + cw * sdl
+    return math.sqrt(acc / m)
+
+
+@kernel(inline=True)
+def accel_energy_row(x, y, heading, grid, ap, tile_m, k, buf, pos, i, scratch):
+    """E of one window of stream row ``i`` (takes ``ACCEL_DRAWS`` of its uniforms)."""
+    q = pos[i]
+    if q + ACCEL_DRAWS > buf.shape[1]:
+        raise IndexError('sensor stream ran short (call Streams.top_up first)')
+    pos[i] = q + ACCEL_DRAWS
+    return accel_window(x, y, heading, grid, ap, tile_m, k, buf[i], q, scratch, scratch,
+                        scratch, False)
+
+
+@kernel
+def accel_rows(xs, ys, hs, grids, trial, tile_m, k, ap, rows, buf, pos, ax, ay, az, e_out,
+               store):
+    """Accelerometer windows per point (grid ``grids[trial[j]]``, stream row ``rows[j]``):
+    energies into ``e_out``, and with ``store`` the float32 samples into ``ax, ay, az``
+    (k, window_n)."""
+    for j in range(xs.shape[0]):
+        i = rows[j]
+        q = pos[i]
+        if q + ACCEL_DRAWS > buf.shape[1]:
+            raise IndexError('sensor stream ran short (call Streams.top_up first)')
+        pos[i] = q + ACCEL_DRAWS
+        e_out[j] = accel_window(xs[j], ys[j], hs[j], grids[trial[j]], ap, tile_m, k, buf[i],
+                                q, ax[j], ay[j], az[j], store)
+
+
+@kernel
+def accel_weights(xs, ys, hs, zx, zy, grids, trial, tile_m, k, ap, out):
+    """``accel_weight`` per point."""
+    for j in range(xs.shape[0]):
+        out[j] = accel_weight(xs[j], ys[j], hs[j], zx[j], zy[j], grids[trial[j]], ap, tile_m,
+                              k)

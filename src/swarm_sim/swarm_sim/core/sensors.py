@@ -66,8 +66,6 @@ from swarm_sim.core.arena import ArenaParams, tile_index
 
 ACCEL_MODEL_YAML = Path(__file__).with_name('accel_model.yaml')
 STANDARD_GRAVITY = 9.80665
-# uniforms drawn per row before the noise samples of one window: z_v, z_b, pos_x, pos_y, phase
-N_WINDOW_HEAD_DRAWS = 5
 _TINY = 2.0 ** -54
 
 
@@ -380,6 +378,7 @@ class AccelModelParams:
     contact_half_width_m: float = 0.0125
     gravity_mps2: float = STANDARD_GRAVITY
     lsb_mps2: float = STANDARD_GRAVITY / 16384.0
+    edge_max_weight: float = 0.0
 
     def __post_init__(self):
         for name, lo, hi in (('vib_amp_mps2', 0.0, 100.0), ('vib_sigma_log', 0.0, 3.0),
@@ -388,7 +387,8 @@ class AccelModelParams:
                              ('motor_hz', 0.1, 1e4), ('horizontal_ratio', 0.0, 2.0),
                              ('contact_half_length_m', 0.0, 0.1),
                              ('contact_half_width_m', 0.0, 0.1),
-                             ('gravity_mps2', 0.0, 20.0), ('lsb_mps2', 0.0, 1.0)):
+                             ('gravity_mps2', 0.0, 20.0), ('lsb_mps2', 0.0, 1.0),
+                             ('edge_max_weight', 0.0, 1.0)):
             _check_range(name, float(getattr(self, name)), lo, hi)
 
     @classmethod
@@ -421,72 +421,50 @@ def load_accel_params(path: str | Path | None = None) -> AccelModelParams:
     return AccelModelParams.from_dict(doc['params'])
 
 
-@dataclass
-class WindowDraws:
-    """Standard variates of one window per row (made from uniforms, in this order per row).
-
-    ``z_vib``, ``z_bg`` (k,) N(0, 1); ``z_pos`` (k, 2) N(0, 1); ``phase`` (k,) U[0, 2 pi);
-    ``noise`` (k, m, 3) N(0, 1), sample-major (sample j: x, y, z).
-    """
-
-    z_vib: np.ndarray
-    z_bg: np.ndarray
-    z_pos: np.ndarray
-    phase: np.ndarray
-    noise: np.ndarray
-
-    @classmethod
-    def from_uniforms(cls, u: np.ndarray, m: int) -> 'WindowDraws':
-        """From a block (k, 5 + 3 m) of uniforms (see ``N_WINDOW_HEAD_DRAWS``)."""
-        u = np.asarray(u, dtype=float)
-        if u.ndim != 2 or u.shape[1] != N_WINDOW_HEAD_DRAWS + 3 * m:
-            raise ValueError(f'uniform block of shape {u.shape}: expected (k, '
-                             f'{N_WINDOW_HEAD_DRAWS + 3 * m})')
-        z = _normal(u[:, :4])
-        return cls(z_vib=z[:, 0], z_bg=z[:, 1], z_pos=z[:, 2:4],
-                   phase=2.0 * np.pi * u[:, 4],
-                   noise=_normal(u[:, N_WINDOW_HEAD_DRAWS:]).reshape(-1, m, 3))
-
-    @classmethod
-    def draw(cls, streams: Streams, rows: np.ndarray, m: int) -> 'WindowDraws':
-        """Draw one window's variates for ``rows`` from ``streams``."""
-        return cls.from_uniforms(_uniform_block(streams, rows, N_WINDOW_HEAD_DRAWS + 3 * m), m)
-
-
-def contact_points(xy: np.ndarray, heading: np.ndarray, params: AccelModelParams,
-                   offset: np.ndarray | None = None) -> np.ndarray:
-    """Floor contacts (k, 4, 2): footprint corners turned by ``heading``, shifted by ``offset``."""
-    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-    if offset is not None:
-        xy = xy + offset
-    hl, hw = params.contact_half_length_m, params.contact_half_width_m
-    body = np.array([[hl, hw], [hl, -hw], [-hl, hw], [-hl, -hw]])
-    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
-    px = xy[:, None, 0] + c * body[None, :, 0] - s * body[None, :, 1]
-    py = xy[:, None, 1] + s * body[None, :, 0] + c * body[None, :, 1]
-    return np.stack([px, py], axis=-1)
+def accel_vector(params: AccelModelParams, sensing: SensingParams) -> np.ndarray:
+    """``ap`` of the compiled window model (``kernels.A_*``): the model's constants and the
+    robots' detector settings (default threshold ``sensing.theta_e``)."""
+    ap = np.zeros(kernels.N_ACCEL)
+    for idx, name in ((kernels.A_VIB_AMP, 'vib_amp_mps2'), (kernels.A_VIB_SIGMA, 'vib_sigma_log'),
+                      (kernels.A_BG_AMP, 'bg_amp_mps2'), (kernels.A_BG_SIGMA, 'bg_sigma_log'),
+                      (kernels.A_POS_SIGMA, 'pos_sigma_m'), (kernels.A_NOISE, 'noise_mps2'),
+                      (kernels.A_MOTOR_HZ, 'motor_hz'), (kernels.A_HORIZONTAL, 'horizontal_ratio'),
+                      (kernels.A_HALF_L, 'contact_half_length_m'),
+                      (kernels.A_HALF_W, 'contact_half_width_m'),
+                      (kernels.A_GRAVITY, 'gravity_mps2'), (kernels.A_LSB, 'lsb_mps2'),
+                      (kernels.A_EDGE_MAX, 'edge_max_weight')):
+        ap[idx] = float(getattr(params, name))
+    ap[kernels.A_RATE_HZ] = sensing.rate_hz
+    ap[kernels.A_HP1] = sensing.hp_a1
+    ap[kernels.A_HP2] = sensing.hp_a2
+    ap[kernels.A_HP3] = sensing.hp_a3
+    ap[kernels.A_WINDOW_N] = sensing.window_n
+    ap[kernels.A_THETA_E] = sensing.theta_e
+    return ap
 
 
 def contact_amplitude(xy, heading, grid: np.ndarray, trial: np.ndarray,
                       params: AccelModelParams, arena: ArenaParams | None = None,
                       z_pos: np.ndarray | None = None) -> np.ndarray:
-    """Mean relative tile amplitude under the four contacts (k,), in [0, max tile value]."""
-    offset = None if z_pos is None else params.pos_sigma_m * np.asarray(z_pos)
-    pts = contact_points(xy, heading, params, offset)
+    """Relative tile amplitude the robot feels (k,): ``kernels.accel_weight`` per pose (its
+    four contacts, shifted by ``pos_sigma_m * z_pos``)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    k = xy.shape[0]
+    z = np.zeros((k, 2)) if z_pos is None else np.asarray(z_pos, dtype=float).reshape(k, 2)
     tile, n = _dims(arena)
-    size = tile * n
-    px = np.clip(pts[..., 0], 0.0, np.nextafter(size, 0.0))
-    py = np.clip(pts[..., 1], 0.0, np.nextafter(size, 0.0))
-    col, row = tile_of(px, py, arena)
-    return grid[trial[:, None], row, col].mean(axis=1)
+    out = np.empty(k)
+    kernels.accel_weights(arg(xy[:, 0]), arg(xy[:, 1]), arg(heading, np.float64),
+                          arg(z[:, 0]), arg(z[:, 1]), arg(grid, np.float64),
+                          arg(trial, np.int64), tile, n,
+                          accel_vector(params, SensingParams()), out)
+    return out
 
 
 def window_signal(amp: np.ndarray, phase: np.ndarray, noise: np.ndarray, t: np.ndarray,
                   params: AccelModelParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Raw (ax, ay, az), each (k, m), m/s^2: gravity on z, vibration, noise, quantisation.
-
-    ``amp`` (k,) vibration amplitude, ``phase`` (k,), ``noise`` (k, m, 3) N(0, 1), ``t`` (m,)
-    or (k, m) sample times in s.
+    """Raw (ax, ay, az), each (k, m), m/s^2, of the continuous stream (``AccelStream``):
+    gravity on z, vibration, noise, quantisation. ``amp`` (k,) vibration amplitude, ``phase``
+    (k,), ``noise`` (k, m, 3) N(0, 1), ``t`` (m,) or (k, m) sample times in s.
     """
     wt = 2.0 * np.pi * params.motor_hz * np.asarray(t, dtype=float) + phase[:, None]
     a = amp[:, None]
@@ -512,40 +490,61 @@ def window_length(sensing: SensingParams) -> int:
     return int(sensing.window_n)
 
 
-def synth_from_draws(xy, heading, grid: np.ndarray, trial: np.ndarray, draws: WindowDraws,
-                     params: AccelModelParams, sensing: SensingParams,
-                     arena: ArenaParams | None = None
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One window of raw samples per row from given variates (pure; used by the fit)."""
+def _accel_call(xy, heading, grid, trial, ap, idx, buf, pos, store: bool, arena):
+    k = idx.size
+    tile, n = _dims(arena)
+    m = int(ap[kernels.A_WINDOW_N]) if store else 0
+    ax, ay, az = (np.empty((k, m), dtype=np.float32) for _ in range(3))
+    energy = np.empty(k)
+    if k:
+        kernels.accel_rows(arg(xy[:, 0]), arg(xy[:, 1]), arg(heading, np.float64),
+                           arg(grid, np.float64), arg(trial, np.int64), tile, n, ap, idx, buf,
+                           pos, ax, ay, az, energy, bool(store))
+    return energy, ax, ay, az
+
+
+def accel_from_uniforms(xy, heading, grid: np.ndarray, trial: np.ndarray, u: np.ndarray,
+                        ap: np.ndarray, store: bool = False, arena: ArenaParams | None = None):
+    """The compiled window model from given uniforms ``u`` (k, ACCEL_DRAWS) (the fit's common
+    random numbers): ``(energy (k,), ax, ay, az)``, samples float32 (k, m) (m = 0 unless
+    ``store``)."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-    heading = np.asarray(heading, dtype=float).reshape(-1)
-    w = contact_amplitude(xy, heading, grid, trial, params, arena, draws.z_pos)
-    amp = window_amplitude(w, draws.z_vib, draws.z_bg, params)
-    m = draws.noise.shape[1]
-    t = np.arange(m) / sensing.rate_hz
-    return window_signal(amp, draws.phase, draws.noise, t, params)
+    k = xy.shape[0]
+    u = arg(u, np.float64)
+    if u.shape != (k, kernels.ACCEL_DRAWS):
+        raise ValueError(f'uniforms of shape {u.shape}: expected ({k}, {kernels.ACCEL_DRAWS})')
+    return _accel_call(xy, heading, grid, trial, ap, np.arange(k, dtype=np.int64), u,
+                       np.zeros(k, dtype=np.int64), store, arena)
+
+
+def _accel_run(xy, heading, patterns, trial_of_row, streams: Streams, rows, ap: np.ndarray,
+               arena: ArenaParams | None, store: bool):
+    rows = arg(_row_index(rows, streams), np.int64)
+    xy, heading = _check_pose(xy, heading, rows.size)
+    grid = pattern_grid(patterns, _dims(arena)[1])
+    trial = _trials(trial_of_row, rows, streams.n, grid.shape[0])
+    if rows.size:
+        reps = 1 if rows.size == 1 else int(np.bincount(rows).max())
+        streams.top_up(kernels.ACCEL_DRAWS * reps, rows)
+    buf, pos = streams.arrays()
+    return _accel_call(xy, heading, grid, trial, ap, rows, buf, pos, store, arena)
 
 
 def synth_window(xy, heading, patterns, trial_of_row, streams: Streams, rows,
                  params: AccelModelParams | None = None, sensing: SensingParams | None = None,
                  arena: ArenaParams | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Raw accelerometer window (ax, ay, az), each (k, 175) m/s^2, for robots at rest at a pose.
-
-    Draws ``5 + 3 * 175`` uniforms per row (order: see ``WindowDraws``).
-    """
+    """Raw accelerometer window (ax, ay, az), each float32 (k, window_n) m/s^2, for robots at
+    rest at a pose (``kernels.accel_window``; ``ACCEL_DRAWS`` uniforms per row)."""
     params = load_accel_params() if params is None else params
     sensing = SensingParams() if sensing is None else sensing
-    rows = _row_index(rows, streams)
-    xy, heading = _check_pose(xy, heading, rows.size)
-    _, n = _dims(arena)
-    grid = pattern_grid(patterns, n)
-    trial = _trials(trial_of_row, rows, streams.n, grid.shape[0])
-    draws = WindowDraws.draw(streams, rows, window_length(sensing))
-    return synth_from_draws(xy, heading, grid, trial, draws, params, sensing, arena)
+    _, ax, ay, az = _accel_run(xy, heading, patterns, trial_of_row, streams, rows,
+                               accel_vector(params, sensing), arena, True)
+    return ax, ay, az
 
 
 class AccelerometerSensor:
-    """Synthesised accelerometer window -> high-pass -> RMS -> theta_E (``sensing.theta_e``)."""
+    """Synthesised accelerometer window -> high-pass -> RMS -> theta_E (``sensing.theta_e``),
+    compiled (``kernels.accel_window``; the batch engine's trial loop calls it too)."""
 
     name = 'accelerometer'
 
@@ -554,24 +553,25 @@ class AccelerometerSensor:
         self.params = load_accel_params() if params is None else params
         self.sensing = SensingParams() if sensing is None else sensing
         self.arena = arena
+        self.vector = accel_vector(self.params, self.sensing)
 
     def observe(self, xy, heading, patterns, trial_of_row, streams: Streams, rows,
                 theta_e: float | None = None):
         """Energy of a synthetic window at each pose (float32 samples, as the IMU gives them)
         through the robot's detector, thresholded at ``theta_e`` (None: ``sensing.theta_e``)."""
-        w = self.window(xy, heading, patterns, trial_of_row, streams, rows)
-        energy = rms_energy(magnitude(w.ax, w.ay, w.az), self.sensing)
         th = self.sensing.theta_e if theta_e is None else theta_e
+        self.check_threshold(th)
+        energy, *_ = _accel_run(xy, heading, patterns, trial_of_row, streams, rows,
+                                self.vector, self.arena, False)
         return observation(energy, th), energy
 
     def window(self, xy, heading, patterns, trial_of_row, streams: Streams, rows,
                sensing: SensingParams | None = None) -> Window:
-        """The synthetic raw window, rounded to float32 (the model's own ``sensing``: the
-        robots' detector settings, given at construction)."""
-        ax, ay, az = synth_window(xy, heading, patterns, trial_of_row, streams, rows,
-                                  self.params, self.sensing, self.arena)
-        f4 = np.float32
-        return Window(ax.astype(f4), ay.astype(f4), az.astype(f4), np.full(ax.shape[0], np.nan))
+        """The synthetic raw window, float32 (the model's own ``sensing``: the robots'
+        detector settings, given at construction); the same draws as ``observe``."""
+        _, ax, ay, az = _accel_run(xy, heading, patterns, trial_of_row, streams, rows,
+                                   self.vector, self.arena, True)
+        return Window(ax, ay, az, np.full(ax.shape[0], np.nan))
 
     def check_threshold(self, theta_e: float) -> None:
         """Any threshold >= 0 cuts the detector's energies."""
