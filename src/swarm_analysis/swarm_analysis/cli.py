@@ -16,6 +16,8 @@ COMMAND_MODULES = (
     'bench',
     'calibrate_threshold',
     'similarity',
+    'fit_physical',
+    'export',
     'track',
     'live',
     'run',

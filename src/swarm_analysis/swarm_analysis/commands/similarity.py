@@ -27,10 +27,17 @@ import sys
 import yaml
 
 from swarm_analysis.commands.run import spec_option
-from swarm_analysis.core.realdata import concat, json_safe, load_records, write_records
+from swarm_analysis.core.realdata import (
+    concat,
+    json_safe,
+    load_records,
+    read_world,
+    write_records,
+)
 from swarm_analysis.core.similarity import (
     CALIBRATION_RUN,
     compare,
+    edge_report,
     plot_similarity,
     simulate_samples,
 )
@@ -58,6 +65,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument('--sensor', default='accelerometer', help='sensor model of the simulation')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                    help='override a robot parameter of the simulated runs; repeat')
+    p.add_argument('--physical', metavar='YAML',
+                   help='physical-robot model (swarm-analysis fit-physical) for --simulate')
+    p.add_argument('--params', metavar='YAML',
+                   help='robot parameter file (flat names, e.g. theta_e: 1.425) for --simulate')
+    p.add_argument('--theta-e', type=float, default=None,
+                   help='threshold for the real observations in the edge report (default: the '
+                        "simulated robots' theta_e)")
     p.add_argument('--save-sim', metavar='FILE',
                    help='write the simulated samples (.csv/.parquet)')
     p.add_argument('--json', action='store_true', help='print the result as JSON on stdout')
@@ -88,27 +102,48 @@ def parse_sets(items) -> dict:
 def run(args: argparse.Namespace) -> int:
     """Compute the similarity; 0 on success."""
     kw = {'size_m': args.size_m, 'tiles_per_side': args.tiles_per_side}
-    real = concat([load_records(p, **kw) for p in args.real])
+    reals = [load_records(p, **kw) for p in args.real]
+    real = concat(reals)
     parts = [load_records(p, **kw) for p in args.sim]
     sim_params = None
+    physical = None
+    if args.physical:
+        physical = yaml.safe_load(Path(args.physical).read_text()) or {}
     if args.simulate:
         if not args.world:
             raise ValueError('--simulate needs --world (the pattern of the simulated arena)')
         sim_params = dict(CALIBRATION_RUN)
+        sim_params.update((physical or {}).get('robot', {}))
+        if args.params:
+            sim_params.update(yaml.safe_load(Path(args.params).read_text()) or {})
         sim_params.update(parse_sets(args.set))
         print(f'simulating {args.trials} trial(s) of {args.t_end:g} s ...', file=sys.stderr)
         simulated = simulate_samples(sim_params, args.seed, args.trials, args.t_end,
-                                     args.world, args.sensor)
+                                     args.world, args.sensor, physical=physical)
         if args.save_sim:
             write_records(simulated, args.save_sim)
         parts.append(simulated)
     if not parts:
         raise ValueError('give simulated samples with --sim FILE, or --simulate')
     sim = concat(parts)
-    result = compare(real, sim, args.time_bin, args.time_max, args.dist_bin, args.dist_max,
-                     args.wall_bin, args.wall_max)
+    bins = (args.time_bin, args.time_max, args.dist_bin, args.dist_max, args.wall_bin,
+            args.wall_max)
+    result = compare(real, sim, *bins)
     doc = json_safe(result.to_dict())
+    if len(reals) >= 2:
+        doc['ceiling'] = json_safe(compare(reals[0], reals[1], *bins).to_dict(vectors=False))
+        doc['ceiling']['runs'] = [str(args.real[0]), str(args.real[1])]
+    doc['per_real'] = {str(p): json_safe(compare(r, sim, *bins).to_dict(vectors=False))
+                       for p, r in zip(args.real, reals)}
+    if args.world:
+        from swarm_robot.core.params import config_from_dict
+        theta_sim = config_from_dict(sim_params or {}).sensing.theta_e
+        theta_real = theta_sim if args.theta_e is None else args.theta_e
+        doc['edges'] = json_safe(edge_report(real, sim, read_world(args.world,
+                                                                   args.tiles_per_side),
+                                             theta_real, theta_sim))
     doc['inputs'] = {'real': [str(p) for p in args.real], 'sim': [str(p) for p in args.sim],
+                     'physical': args.physical,
                      'simulated': None if sim_params is None else {
                          'params': sim_params, 'trials': args.trials, 'seed': args.seed,
                          't_end_s': args.t_end, 'sensor': args.sensor, 'world': args.world}}
@@ -125,7 +160,23 @@ def run(args: argparse.Namespace) -> int:
     else:
         c = doc['counts']
         print(f'real: {c["samples_real"]} samples, sim: {c["samples_sim"]} samples')
-        print(f'Pearson r: tiles {result.r_tiles:.3f}, time between samples '
-              f'{result.r_time:.3f}, distance between samples {result.r_dist:.3f}; '
-              f'(ours) distance to the wall {result.r_wall:.3f}')
+        keys = ('r_tiles', 'r_time_between_samples', 'r_distance_between_samples',
+                'r_wall_distance')
+        rows = [('sim vs all real', doc)]
+        if 'ceiling' in doc:
+            rows.insert(0, ('real vs real (ceiling)', doc['ceiling']))
+        rows += [(f'sim vs {Path(p).name}', d) for p, d in doc['per_real'].items()]
+        print(f'{"Pearson r":<28} {"tiles":>7} {"time":>7} {"dist":>7} {"wall":>7}')
+        for name, d in rows:
+            print(f'{name:<28} ' + ' '.join(f'{d[k]:>7.3f}' for k in keys))
+        if 'edges' in doc:
+            e = doc['edges']
+            print(f"error rate <2 cm / >5 cm from the other type: real "
+                  f"{e['real']['error_near']:.3f} / {e['real']['error_far']:.3f}, sim "
+                  f"{e['sim']['error_near']:.3f} / {e['sim']['error_far']:.3f}")
+            if 'ks_vibrating_near' in e:
+                k = e['ks_vibrating_near']
+                print(f"vibrating-tile energies <2 cm from an edge: KS {k['statistic']:.3f}, "
+                      f"p = {k['p']:.3g} (medians real {k['median_real']:.2f}, sim "
+                      f"{k['median_sim']:.2f})")
     return 0

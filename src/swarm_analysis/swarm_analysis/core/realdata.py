@@ -276,7 +276,8 @@ def records_from_batch(batch_records: Sequence[dict], size_m: float = 1.0,
     """Samples of batch-engine trials (``run_batch(..., log_samples=True).records``).
 
     Each trial becomes one run named ``seed<s>-trial<j>``; its ``samples`` dict holds the
-    lists robot, time, x, y, obs, and energy if the batch engine logs it.
+    lists robot (0-based), time, x, y, obs, and energy, alpha, beta, p (the belief) where the
+    batch engine logs them. Robots are numbered from 1 here, as on the real swarm.
     """
     parts = []
     for rec in batch_records:
@@ -284,11 +285,13 @@ def records_from_batch(batch_records: Sequence[dict], size_m: float = 1.0,
             raise ValueError('batch record without samples: run the batch with '
                              'log_samples=True')
         s = rec['samples']
+
+        def col(key):
+            return np.asarray(s[key], dtype=float) if key in s else None
         parts.append(SampleRecords.from_columns(
-            robot=np.asarray(s['robot'], dtype=np.int32), t=np.asarray(s['time'], dtype=float),
-            x=np.asarray(s['x'], dtype=float), y=np.asarray(s['y'], dtype=float),
-            obs=np.asarray(s['obs'], dtype=np.int8),
-            energy=np.asarray(s['energy'], dtype=float) if 'energy' in s else None,
+            robot=np.asarray(s['robot'], dtype=np.int32) + 1, t=col('time'), x=col('x'),
+            y=col('y'), obs=np.asarray(s['obs'], dtype=np.int8), energy=col('energy'),
+            alpha=col('alpha'), beta=col('beta'), belief=col('p'),
             run_names=(f'seed{rec["seed"]}-trial{rec["trial"]}',), size_m=size_m,
             tiles_per_side=tiles_per_side))
     return concat(parts)
@@ -322,12 +325,17 @@ def read_records(path: str | Path, size_m: float = 1.0, tiles_per_side: int = 5
 
 def load_records(path: str | Path, run_name: str | None = None, size_m: float = 1.0,
                  tiles_per_side: int = 5) -> SampleRecords:
-    """Samples from any supported source: the authors' CSV, or our own CSV / Parquet."""
+    """Samples from any supported source: the authors' CSV, our own CSV / Parquet, a recorded
+    bag folder, or an authors'-simulator trial folder (``export.read_webots_folder``)."""
     path = Path(path)
     if path.is_dir():
         if (path / 'metadata.yaml').exists():
             return read_bag_records(path, run_name, size_m, tiles_per_side)
-        raise FileNotFoundError(f'{path}: a folder, not a samples file')
+        if any(path.glob('webots_log_*.txt')):
+            from swarm_analysis.core.export import read_webots_folder
+            return read_webots_folder(path, run_name, size_m, tiles_per_side)
+        raise FileNotFoundError(f"{path}: a folder, neither a bag nor an authors' trial "
+                                'folder (webots_log_<i>.txt)')
     if not path.exists():
         raise FileNotFoundError(f'{path}: no such file')
     if path.suffix == '.parquet':

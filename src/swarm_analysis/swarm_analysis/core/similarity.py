@@ -181,23 +181,83 @@ CALIBRATION_RUN = {'gamma_ms': 5000.0, 'gamma0_ms': 2000.0, 'tau_ms': 1500.0,
 
 def simulate_samples(overrides: dict | None = None, seed: int = 0, trials: int = 3,
                      t_end_s: float = 1200.0, pattern_file: str | None = None,
-                     sensor: str = 'accelerometer', n_robots: int = 5) -> SampleRecords:
+                     sensor: str = 'accelerometer', n_robots: int = 5,
+                     physical: dict | None = None) -> SampleRecords:
     """Sample records of batch-engine runs of the calibration set-up.
 
-    Robot parameters are ``CALIBRATION_RUN`` updated with ``overrides`` (flat names of
-    ``swarm_robot.core.params``) on the paper preset; trials 0..trials-1 of ``seed``.
+    Robot parameters are ``CALIBRATION_RUN``, then ``physical['robot']`` (the fitted
+    physical-robot model, ``swarm-analysis fit-physical``), then ``overrides`` (flat names of
+    ``swarm_robot.core.params``) on the paper preset; ``physical['world']['body']`` sets the
+    speed factor range, ``physical['tracker']['frame_s']`` puts the sample times on the
+    tracker's frame grid (from t = 0, as the real runs' timestamps). Trials 0..trials-1 of
+    ``seed``.
     """
+    import dataclasses
+
+    from swarm_analysis.core.physical import on_frame_grid
     from swarm_analysis.core.realdata import records_from_batch
     from swarm_robot.core.params import config_from_dict
     from swarm_sim.core.batch import run_batch
     from swarm_sim.core.world import WorldConfig
 
+    physical = physical or {}
     params = dict(CALIBRATION_RUN)
+    params.update(physical.get('robot', {}))
     params.update(overrides or {})
     cfg = config_from_dict(params)
     world = WorldConfig(n_robots=n_robots, pattern_file=pattern_file, sensor=sensor)
+    body = physical.get('world', {}).get('body')
+    if body:
+        world = dataclasses.replace(world, body=dataclasses.replace(world.body, **body))
     res = run_batch(cfg, seed, trials, world, t_end=t_end_s, log_samples=True)
-    return records_from_batch(res.records, world.arena.size_m, world.arena.tiles_per_side)
+    rec = records_from_batch(res.records, world.arena.size_m, world.arena.tiles_per_side)
+    frame_s = physical.get('tracker', {}).get('frame_s')
+    if frame_s:
+        rec = dataclasses.replace(rec, t=on_frame_grid(rec.t, float(frame_s), 0.0))
+    return rec
+
+
+EDGE_NEAR_M = 0.02
+EDGE_FAR_M = 0.05
+
+
+def edge_report(real: SampleRecords, sim: SampleRecords, world: np.ndarray, theta_real: float,
+                theta_sim: float) -> dict:
+    """Misclassification near tile edges, real vs simulated: the share of samples with the
+    wrong observation within ``EDGE_NEAR_M`` (2 cm) of a tile of the other type and beyond
+    ``EDGE_FAR_M`` (5 cm); real observations are E > ``theta_real`` (the CSV has none), the
+    simulated ones E > ``theta_sim`` where energies exist (else the logged observation).
+    And the two-sample KS test of vibrating-tile energies within 2 cm of an edge."""
+    from scipy.stats import ks_2samp
+
+    from swarm_analysis.core.calibration import distance_to_other_type
+    from swarm_analysis.core.realdata import vibrating
+
+    out: dict = {'near_m': EDGE_NEAR_M, 'far_m': EDGE_FAR_M, 'theta_real': theta_real,
+                 'theta_sim': theta_sim}
+    parts = {}
+    for name, rec, th in (('real', real, theta_real), ('sim', sim, theta_sim)):
+        vib = vibrating(rec, world)
+        d = distance_to_other_type(rec.x, rec.y, world, rec.size_m)
+        has_e = np.isfinite(rec.energy)
+        obs = np.where(has_e, rec.energy > th, rec.obs == 1)
+        wrong = obs != vib
+        parts[name] = (vib, d, rec.energy)
+        near, far = d < EDGE_NEAR_M, d >= EDGE_FAR_M
+        out[name] = {'error_near': float(wrong[near].mean()) if near.any() else None,
+                     'error_far': float(wrong[far].mean()) if far.any() else None,
+                     'n_near': int(near.sum()), 'n_far': int(far.sum())}
+    (vr, dr, er), (vs, ds, es) = parts['real'], parts['sim']
+    a = er[vr & (dr < EDGE_NEAR_M)]
+    b = es[vs & (ds < EDGE_NEAR_M)]
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if a.size and b.size:
+        ks = ks_2samp(b, a)
+        out['ks_vibrating_near'] = {'statistic': float(ks.statistic), 'p': float(ks.pvalue),
+                                    'n_real': int(a.size), 'n_sim': int(b.size),
+                                    'median_real': float(np.median(a)),
+                                    'median_sim': float(np.median(b))}
+    return out
 
 
 def plot_similarity(result: SimilarityResult, out_dir: str | Path, n: int = 5,

@@ -12,16 +12,17 @@ free:
 - bg_amp_mps2
 - bg_sigma_log
 - pos_sigma_m
-loss: 0.005275
+- edge_max_weight
+loss: 0.004585
 ks_all:
-  vibrating: 0.0666
-  still: 0.0148
+  vibrating: 0.0566
+  still: 0.0163
 params:
-  vib_amp_mps2: 2.90083
-  vib_sigma_log: 0.765226
-  bg_amp_mps2: 0.940027
-  bg_sigma_log: 0.433749
-  pos_sigma_m: 0.0176856
+  vib_amp_mps2: 2.77214
+  vib_sigma_log: 0.764331
+  bg_amp_mps2: 0.936484
+  bg_sigma_log: 0.426502
+  pos_sigma_m: 0.016101
   noise_mps2: 0.05
   motor_hz: 200.0
   horizontal_ratio: 0.25
@@ -29,3 +30,4 @@ params:
   contact_half_width_m: 0.0125
   gravity_mps2: 9.80665
   lsb_mps2: 0.00059855
+  edge_max_weight: 0.12961

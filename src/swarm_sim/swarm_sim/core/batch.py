@@ -194,7 +194,9 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
         sensor_kwargs: extra arguments of the sensor model's constructor.
         exact_tof: compute full ToF readings of every robot every step (slower; the default
             cutoff readings give the same results, which a test checks).
-        log_samples: add ``samples`` (robot, time, x, y, obs lists) to every record.
+        log_samples: add ``samples`` to every record: lists robot, time, x, y, obs, energy
+            (NaN where the sensor model has none: ideal), and the robot's alpha, beta, p,
+            d_f after it integrated that observation.
         trace: add ``trace`` to every record: an array (steps + 1, robots, 7) of every robot's
             (alpha, beta, decision, decision_time, x, y, heading) after it acted at each step
             (for equality tests; memory grows with t_end / dt x trials x robots).
@@ -283,7 +285,8 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
     status = np.zeros(T, dtype=np.int8)
     t_stop = np.zeros(T)
     changes = _Log((np.int64, np.int64, np.float64, np.int8, np.int8), LOG_PER_ROW[0] * n + 1)
-    samples = _Log((np.int64, np.int64, np.float64, np.float64, np.float64, np.int8),
+    samples = _Log((np.int64, np.int64, np.float64, np.float64, np.float64, np.int8,
+                    np.float64, np.float64, np.float64, np.float64, np.int8),
                    (LOG_PER_ROW[1] * n + 1) if log_samples else 1)
     sdue = np.zeros(n, dtype=bool)       # rows whose sample window is complete: they sense
     obs_in = np.zeros(n, dtype=np.int8)
@@ -447,11 +450,9 @@ def _records(seed, trial_ids, cfgs, pset, R, dt, t_end, trial_k, t_stop, fill, m
                                             c[4].tolist())))
         if log_samples:
             s = sm[i]
-            if s is None:
-                rec['samples'] = dict(robot=[], time=[], x=[], y=[], obs=[])
-            else:
-                rec['samples'] = dict(robot=s[1].tolist(), time=s[2].tolist(),
-                                      x=s[3].tolist(), y=s[4].tolist(), obs=s[5].tolist())
+            names = ('robot', 'time', 'x', 'y', 'obs', 'energy', 'alpha', 'beta', 'p', 'd_f')
+            rec['samples'] = ({k: [] for k in names} if s is None else
+                              {k: s[j + 1].tolist() for j, k in enumerate(names)})
         records.append(rec)
     return records
 

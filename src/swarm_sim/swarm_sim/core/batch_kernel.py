@@ -49,11 +49,31 @@ def _log_changes(t, r, r0, now, nch, chg, lc):
 
 
 @kernel(inline=True)
+def _log_sample(t, r, r0, now, x, y, o, e, bs, ls):
+    """One sample of row r: trial, robot, time, pose, observation, energy (NaN if the model
+    has none) and the robot's alpha, beta, p, d_f after it integrated the observation."""
+    s_t, s_r, s_time, s_x, s_y, s_obs, s_e, s_a, s_b, s_p, s_d, s_n = ls
+    j = s_n[0]
+    s_t[j] = t
+    s_r[j] = r - r0
+    s_time[j] = now
+    s_x[j] = x
+    s_y[j] = y
+    s_obs[j] = o
+    s_e[j] = e
+    s_a[j] = bs[0][r]
+    s_b[j] = bs[1][r]
+    s_p[j] = bs[6][r]
+    s_d[j] = bs[7][r]
+    s_n[0] = j + 1
+
+
+@kernel(inline=True)
 def _logs_have_room(R, log_samples, lc, ls):
     """The change and sample logs (shared by every trial of the batch) can take one step."""
     if lc[0].shape[0] - lc[5][0] < 2 * R:
         return False
-    if log_samples and ls[0].shape[0] - ls[6][0] < R:
+    if log_samples and ls[0].shape[0] - ls[11][0] < R:
         return False
     return True
 
@@ -168,6 +188,7 @@ def _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp
     for r in range(r0, r0 + R):
         sensed = sdue[r]
         o = np.int64(0)
+        e = np.nan
         if sensed:
             if sensor_kind == SENSOR_IDEAL:
                 o = np.int64(sk.ideal_obs(x[r], y[r], grid, tile_m, k_tiles))
@@ -181,21 +202,13 @@ def _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp
                 o = np.int64(1 if e > P[rk.P_THETA_E] else 0)
             else:
                 o = np.int64(obs_in[r])
-            if log_samples:
-                s_t, s_r, s_time, s_x, s_y, s_obs, s_n = ls
-                j = s_n[0]
-                s_t[j] = t
-                s_r[j] = r - r0
-                s_time[j] = now
-                s_x[j] = x[r]
-                s_y[j] = y[r]
-                s_obs[j] = o
-                s_n[0] = j + 1
         n_in = pend_n[cur, r]
         pend_n[cur, r] = 0
         v, w, _, done, msg, nch = rk.step_row(r, now, dt, tofmin[r], sensed, o,
                                               pend_val[cur, r], n_in, P, ws, bs, tbl, q,
                                               sw[0], sw[1], chg)
+        if sensed and log_samples:
+            _log_sample(t, r, r0, now, x[r], y[r], o, e, bs, ls)
         sdue[r] = done
         vcmd[r] = v
         wcmd[r] = w
