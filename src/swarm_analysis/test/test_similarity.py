@@ -124,7 +124,7 @@ def test_cli_simulate_calibration_runs(tmp_path, capsys):
     assert doc['inputs']['simulated']['params']['tau_ms'] == 2000
     sim = load_records(saved)
     dt, _ = consecutive_gaps(sim)
-    assert sim.robot.max() == 4 and dt.size > 100
+    assert (sim.robot.min(), sim.robot.max()) == (1, 5) and dt.size > 100  # numbered as real
     # every tau = 2 s on the robot's clock, on the 0.05 s step grid (first step > tau)
     assert np.all((dt > 1.99) & (dt < 2.11))
     assert set(np.unique(sim.obs)) <= {0, 1}

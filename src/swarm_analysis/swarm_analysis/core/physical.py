@@ -4,15 +4,15 @@ From the authors' CSVs (every tracker frame, not only the sample rows), per robo
 
 - ``pause_ms``: the sensing standstill, the median increment of the robot's own ``Sense Time``
   counter (ms, wrapping at 65000 as the authors' processor unwraps it) between its samples.
-- ``tau_ms``: the driving time between two samples, median time between consecutive samples
-  minus ``pause_ms``; in the sim the pause is then outside tau (``pause_in_tau = false``), so a
+- ``tau_ms``: the driving time between two samples, the regular cycle (mean of the gaps within
+  two tracker frames of the median gap) minus ``pause_ms``; in the sim the pause is then outside tau (``pause_in_tau = false``), so a
   sample follows ``tau_ms`` of counted time after the previous pause ended.
 - the speed factor r_v of each robot: the median speed of its moving frames (frame-to-frame
   speed above ``moving_mps``) over the nominal ``speed_mps``; the sim draws r_v per robot
   uniform in [``r_v_min``, ``r_v_max``], fitted by moments (mean -+ sqrt(3) sd of the robots'
   factors). The spread of one robot's per-cycle speeds around its own median is reported as
   ``per_sample_cv`` (the sim has no per-sample factor; see docs/calibration.md).
-- ``frame_s``: the tracker's frame period (median frame-to-frame time); the real sample times
+- ``frame_s``: the tracker's frame period (a run's span over its frames); the real sample times
   are tracker frame times, so the simulated ones are put on such a grid before comparing.
 
 Each value comes with a 95 % bootstrap interval (``boot`` resamples of cycles, and for the speed
@@ -63,6 +63,20 @@ def cycles(frames: pd.DataFrame, moving_mps: float = MOVING_MPS) -> pd.DataFrame
     return pd.DataFrame(out, columns=['robot', 'gap_s', 'sense_ms', 'moving_s', 'speed_mps'])
 
 
+def _frame_period(t: np.ndarray) -> float:
+    """Mean time between the tracker's frames: the run's span over its frame count - 1."""
+    u = np.unique(t)
+    return float((u[-1] - u[0]) / (u.size - 1))
+
+
+def _cycle_s(gap: np.ndarray, frame_s: float) -> float:
+    """The regular sampling cycle: the mean of the gaps within two frames of the median (the
+    tracker's frame grid splits one cycle between two neighbouring frame counts; their mean
+    is the cycle), leaving out the tail of longer gaps."""
+    med = float(np.median(gap))
+    return float(np.mean(gap[np.abs(gap - med) <= 2.0 * frame_s]))
+
+
 def _ci(values: np.ndarray) -> list[float]:
     return [float(np.quantile(values, 0.025)), float(np.quantile(values, 0.975))]
 
@@ -81,8 +95,7 @@ def fit_physical(paths: Sequence[str | Path], speed_mps: float = 0.05, boot: int
     rng = np.random.default_rng(seed)
     frames = [read_frames(p) for p in paths]
     cyc = pd.concat([cycles(f).assign(run=i) for i, f in enumerate(frames)], ignore_index=True)
-    frame_s = float(np.median(np.concatenate(
-        [np.diff(np.sort(f['t'].unique())) for f in frames])))
+    frame_s = float(np.mean([_frame_period(f['t'].to_numpy()) for f in frames]))
     gap, sense = cyc['gap_s'].to_numpy(), cyc['sense_ms'].to_numpy()
     speed = cyc[['run', 'robot', 'speed_mps']].dropna()
     per_robot = speed.groupby(['run', 'robot'])['speed_mps'].median()
@@ -97,7 +110,7 @@ def fit_physical(paths: Sequence[str | Path], speed_mps: float = 0.05, boot: int
         i = rng.integers(0, n, n)
         p = float(np.median(sense[i]))
         b_pause.append(p)
-        b_tau.append(1000.0 * float(np.median(gap[i])) - p)
+        b_tau.append(1000.0 * _cycle_s(gap[i], frame_s) - p)
         pick = rng.choice(robot_ids, len(robot_ids))       # robots, then their runs
         f = np.concatenate([factors[per_robot.index.get_level_values('robot') == r]
                             for r in pick])
@@ -107,7 +120,7 @@ def fit_physical(paths: Sequence[str | Path], speed_mps: float = 0.05, boot: int
         j = rng.integers(0, rel.size, rel.size)
         b_cv.append(float(np.std(rel[j])))
     pause = float(np.median(sense))
-    tau = 1000.0 * float(np.median(gap)) - pause
+    tau = 1000.0 * _cycle_s(gap, frame_s) - pause
     lo, hi = _uniform_bounds(factors)
     a = AUTHORS_SPEED
     draws = np.clip(a['loc'] + np.random.default_rng(seed).gamma(a['shape'], a['scale'],
@@ -116,7 +129,8 @@ def fit_physical(paths: Sequence[str | Path], speed_mps: float = 0.05, boot: int
         'pause_ms': {'value': pause, 'ci95': _ci(np.array(b_pause)),
                      'what': 'median Sense Time increment per sample (sensing standstill)'},
         'tau_ms': {'value': tau, 'ci95': _ci(np.array(b_tau)),
-                   'what': 'median time between samples minus pause_ms'},
+                   'what': 'mean regular cycle (gaps within 2 frames of the median) minus '
+                           'pause_ms'},
         'r_v_min': {'value': lo, 'ci95': _ci(np.array(b_lo)),
                     'what': 'uniform per-robot speed factor, lower bound (moments)'},
         'r_v_max': {'value': hi, 'ci95': _ci(np.array(b_hi)),
@@ -124,7 +138,7 @@ def fit_physical(paths: Sequence[str | Path], speed_mps: float = 0.05, boot: int
         'per_sample_cv': {'value': float(np.std(rel)), 'ci95': _ci(np.array(b_cv)),
                           'what': 'sd of per-cycle speed / the robot median (not simulated)'},
         'frame_s': {'value': frame_s, 'ci95': [frame_s, frame_s],
-                    'what': 'tracker frame period (median frame-to-frame time)'},
+                    'what': 'tracker frame period (run span / frames)'},
     }
     return {
         'fitted': fitted,
