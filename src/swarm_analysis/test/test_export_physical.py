@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from swarm_analysis.cli import main
-from swarm_analysis.core.export import read_webots_folder, write_real_csv, write_webots_folder
+from swarm_analysis.core.export import write_real_csv, write_webots_folder
 from swarm_analysis.core.physical import _cycle_s, cycles, fit_physical, on_frame_grid
 from swarm_analysis.core.realdata import load_records, SampleRecords
 from swarm_analysis.core.similarity import edge_report

@@ -9,7 +9,10 @@ Example (the real calibration runs, from the repository root)::
 
 Each ``--data`` file is one run: the authors' CSV or our own sample-record file. ``--json``
 prints the result (``theta_fp_eq_fn``, ``theta_min_fill_error``, the whole ``sweep``, maps, edge
-bands) on stdout; ``--out DIR`` writes calibration.json, sweep.csv and the figures (PNG + PDF).
+bands) on stdout; ``--out DIR`` writes calibration.json, sweep.csv and the figures (PNG + PDF);
+``--write-params FILE`` writes a robot parameter file ``theta_e: <theta_fp_eq_fn>`` (what
+``similarity --params`` and ``export --params`` read). A ``--data`` may also be a bag folder or
+an authors' trial folder (``load_records``).
 """
 
 from __future__ import annotations
@@ -42,6 +45,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="true fill ratio (default: the world's share of vibrating tiles)")
     p.add_argument('--map-theta', type=float, default=None,
                    help='theta_E of the FP/FN maps (default: the FP = FN value)')
+    p.add_argument('--write-params', metavar='YAML',
+                   help='write "theta_e: <the FP = FN value>" as a robot parameter file')
     p.add_argument('--tiles-per-side', type=int, default=5, help='arena tiles per side (5)')
     p.add_argument('--size-m', type=float, default=1.0, help='arena edge length in m (1.0)')
     p.set_defaults(func=run)
@@ -72,6 +77,13 @@ def run(args: argparse.Namespace) -> int:
         figs = plot_calibration(result, records, world, out)
         print(f'wrote {out / "calibration.json"}, {out / "sweep.csv"} and {len(figs)} figure '
               f'files to {out}', file=sys.stderr)
+    if args.write_params:
+        pp = Path(args.write_params)
+        pp.parent.mkdir(parents=True, exist_ok=True)
+        pp.write_text('# theta_E calibrated by swarm-analysis calibrate-threshold (FP = FN) on '
+                      + ', '.join(str(Path(p).name) for p in args.data) + '\n'
+                      + f'theta_e: {float(doc["theta_fp_eq_fn"])}\n')
+        print(f'wrote {pp}', file=sys.stderr)
     if args.json:
         json.dump(doc, sys.stdout, indent=1, allow_nan=False)
         sys.stdout.write('\n')

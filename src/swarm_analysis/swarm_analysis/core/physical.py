@@ -5,8 +5,9 @@ From the authors' CSVs (every tracker frame, not only the sample rows), per robo
 - ``pause_ms``: the sensing standstill, the median increment of the robot's own ``Sense Time``
   counter (ms, wrapping at 65000 as the authors' processor unwraps it) between its samples.
 - ``tau_ms``: the driving time between two samples, the regular cycle (mean of the gaps within
-  two tracker frames of the median gap) minus ``pause_ms``; in the sim the pause is then outside tau (``pause_in_tau = false``), so a
-  sample follows ``tau_ms`` of counted time after the previous pause ended.
+  two tracker frames of the median gap) minus ``pause_ms``; in the sim the pause is then
+  outside tau (``pause_in_tau = false``), so a sample follows ``tau_ms`` of counted time after
+  the previous pause ended.
 - the speed factor r_v of each robot: the median speed of its moving frames (frame-to-frame
   speed above ``moving_mps``) over the nominal ``speed_mps``; the sim draws r_v per robot
   uniform in [``r_v_min``, ``r_v_max``], fitted by moments (mean -+ sqrt(3) sd of the robots'
@@ -158,6 +159,35 @@ def fit_physical(paths: Sequence[str | Path], speed_mps: float = 0.05, boot: int
         'tracker': {'frame_s': round(frame_s, 4)},
         'bootstrap': {'resamples': boot, 'seed': seed},
     }
+
+
+def calibrate_tau(result: dict, world_file: str, seed: int = 0, t_end_s: float = 1200.0,
+                  rounds: int = 2) -> dict:
+    """Correct ``tau_ms`` of a ``fit_physical`` result for the simulator's own timing: run the
+    calibration set-up (one trial, the fitted model, sample times unquantised), measure its
+    regular cycle as on the real data, and shift tau by the difference (``rounds`` times; the
+    step grid of dt adds part of a step to each tau and each pause). Returns the result with
+    ``robot.tau_ms`` replaced and the rounds under ``tau_by_simulation``."""
+    import copy
+
+    from swarm_analysis.core.similarity import consecutive_gaps, simulate_samples
+
+    res = copy.deepcopy(result)
+    frame_s = res['fitted']['frame_s']['value']
+    target = (res['fitted']['tau_ms']['value'] + res['fitted']['pause_ms']['value']) / 1000.0
+    tau = res['robot']['tau_ms']
+    log = []
+    for _ in range(rounds):
+        model = {k: v for k, v in res.items() if k in ('robot', 'world')}
+        model['robot'] = dict(model['robot'], tau_ms=tau)
+        rec = simulate_samples(None, seed, 1, t_end_s, world_file, 'ideal', physical=model)
+        dt, _ = consecutive_gaps(rec)
+        cyc = _cycle_s(dt, frame_s)
+        log.append({'tau_ms': tau, 'sim_cycle_s': cyc})
+        tau = round(tau - 1000.0 * (cyc - target), 1)
+    res['robot']['tau_ms'] = tau
+    res['tau_by_simulation'] = {'real_cycle_s': target, 'rounds': log, 'tau_ms': tau}
+    return res
 
 
 def on_frame_grid(t: np.ndarray, frame_s: float, phase: float) -> np.ndarray:

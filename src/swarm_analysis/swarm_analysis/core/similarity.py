@@ -187,10 +187,10 @@ def simulate_samples(overrides: dict | None = None, seed: int = 0, trials: int =
 
     Robot parameters are ``CALIBRATION_RUN``, then ``physical['robot']`` (the fitted
     physical-robot model, ``swarm-analysis fit-physical``), then ``overrides`` (flat names of
-    ``swarm_robot.core.params``) on the paper preset; ``physical['world']['body']`` sets the
-    speed factor range, ``physical['tracker']['frame_s']`` puts the sample times on the
-    tracker's frame grid (from t = 0, as the real runs' timestamps). Trials 0..trials-1 of
-    ``seed``.
+    ``swarm_robot.core.params``) on the paper preset. ``physical['world']`` sets fields of the
+    world's ``body`` (e.g. the speed factor range), ``tof`` and ``arena``;
+    ``physical['tracker']['frame_s']`` puts the sample times on the tracker's frame grid (from
+    t = 0, as the real runs' timestamps). Trials 0..trials-1 of ``seed``.
     """
     import dataclasses
 
@@ -206,9 +206,11 @@ def simulate_samples(overrides: dict | None = None, seed: int = 0, trials: int =
     params.update(overrides or {})
     cfg = config_from_dict(params)
     world = WorldConfig(n_robots=n_robots, pattern_file=pattern_file, sensor=sensor)
-    body = physical.get('world', {}).get('body')
-    if body:
-        world = dataclasses.replace(world, body=dataclasses.replace(world.body, **body))
+    for part in WorldConfig.PARTS:          # arena, body, tof: named fields of each
+        fields = physical.get('world', {}).get(part)
+        if fields:
+            world = dataclasses.replace(world, **{part: dataclasses.replace(
+                getattr(world, part), **fields)})
     res = run_batch(cfg, seed, trials, world, t_end=t_end_s, log_samples=True)
     rec = records_from_batch(res.records, world.arena.size_m, world.arena.tiles_per_side)
     frame_s = physical.get('tracker', {}).get('frame_s')
