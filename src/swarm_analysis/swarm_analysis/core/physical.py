@@ -83,7 +83,9 @@ def _ci(values: np.ndarray) -> list[float]:
 
 
 def _uniform_bounds(factors: np.ndarray) -> tuple[float, float]:
-    m, s = float(np.mean(factors)), float(np.std(factors, ddof=1))
+    """Uniform [lo, hi] with the factors' mean and sd (sd 0 for a single factor)."""
+    m = float(np.mean(factors))
+    s = float(np.std(factors, ddof=1)) if factors.size > 1 else 0.0
     return m - np.sqrt(3.0) * s, m + np.sqrt(3.0) * s
 
 
@@ -152,7 +154,7 @@ def fit_physical(paths: Sequence[str | Path], speed_mps: float = 0.05, boot: int
                  'speed_mps_nominal': speed_mps},
         'authors_speed_factor': {**a, 'mean': float(draws.mean()), 'sd': float(draws.std())},
         'ours_speed_factor': {'mean': float(np.mean(factors)),
-                              'sd_between_robots': float(np.std(factors, ddof=1))},
+                              'sd_between_robots': (hi - lo) / (2.0 * np.sqrt(3.0))},
         'robot': {'tau_ms': round(tau, 1), 'pause_ms': round(pause, 1), 'pause_in_tau': False,
                   'ca_in_tau': True},
         'world': {'body': {'r_v_min': round(lo, 4), 'r_v_max': round(hi, 4)}},
