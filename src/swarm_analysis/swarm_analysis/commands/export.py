@@ -25,10 +25,10 @@ import sys
 import yaml
 
 from swarm_analysis.commands.run import spec_option
-from swarm_analysis.commands.similarity import parse_sets
+from swarm_analysis.commands.similarity import simulated_params
 from swarm_analysis.core.export import write_real_csv, write_webots_folder
 from swarm_analysis.core.realdata import concat, load_records, read_world
-from swarm_analysis.core.similarity import CALIBRATION_RUN, simulate_samples
+from swarm_analysis.core.similarity import simulate_samples
 from swarm_analysis.node_params import T_END
 from swarm_robot.core.params import SEED
 
@@ -65,11 +65,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.world:
             raise ValueError('--simulate needs --world (the pattern of the simulated arena)')
         physical = yaml.safe_load(Path(args.physical).read_text()) if args.physical else {}
-        params = dict(CALIBRATION_RUN)
-        params.update((physical or {}).get('robot', {}))
-        if args.params:
-            params.update(yaml.safe_load(Path(args.params).read_text()) or {})
-        params.update(parse_sets(args.set))
+        params = simulated_params(physical, args.params, args.set)
         parts.append(simulate_samples(params, args.seed, args.trials, args.t_end, args.world,
                                       args.sensor, physical=physical))
     if not parts:

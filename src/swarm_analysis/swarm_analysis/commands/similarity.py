@@ -99,6 +99,17 @@ def parse_sets(items) -> dict:
     return out
 
 
+def simulated_params(physical: dict | None, params_file: str | None, sets) -> dict:
+    """Robot parameters of a simulated calibration run: ``CALIBRATION_RUN``, then the
+    physical model's ``robot`` overrides, then the ``--params`` file, then ``--set`` items."""
+    params = dict(CALIBRATION_RUN)
+    params.update((physical or {}).get('robot', {}))
+    if params_file:
+        params.update(yaml.safe_load(Path(params_file).read_text()) or {})
+    params.update(parse_sets(sets))
+    return params
+
+
 def run(args: argparse.Namespace) -> int:
     """Compute the similarity; 0 on success."""
     kw = {'size_m': args.size_m, 'tiles_per_side': args.tiles_per_side}
@@ -112,11 +123,7 @@ def run(args: argparse.Namespace) -> int:
     if args.simulate:
         if not args.world:
             raise ValueError('--simulate needs --world (the pattern of the simulated arena)')
-        sim_params = dict(CALIBRATION_RUN)
-        sim_params.update((physical or {}).get('robot', {}))
-        if args.params:
-            sim_params.update(yaml.safe_load(Path(args.params).read_text()) or {})
-        sim_params.update(parse_sets(args.set))
+        sim_params = simulated_params(physical, args.params, args.set)
         print(f'simulating {args.trials} trial(s) of {args.t_end:g} s ...', file=sys.stderr)
         simulated = simulate_samples(sim_params, args.seed, args.trials, args.t_end,
                                      args.world, args.sensor, physical=physical)
