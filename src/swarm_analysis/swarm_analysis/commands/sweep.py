@@ -7,6 +7,16 @@ Examples::
     swarm-analysis sweep loss --values 0 0.1 0.2 0.3 0.4 0.5 --json
     swarm-analysis sweep robots --values 5 10 20 50 100
     swarm-analysis sweep difficulty --values -0.6 -0.3 0 0.3 0.6
+    swarm-analysis sweep loss --values 0 0.1 0.3 --burst-s 10      # bursty loss, same mean
+    swarm-analysis sweep faulty --values 0 1 2 --fault fixed1 --screen-z 3
+    swarm-analysis sweep track --values 0 50 200 --fill 0.4 --fill-after 0.6 --t-change 600
+    swarm-analysis sweep robots --values 5 20 50 --density --range 0.5
+
+The studies beyond the paper (docs/studies.md) are sweeps with these options: ``--burst-s``
+(Gilbert-Elliott bursts of that mean length at the same mean loss), ``--range`` (radio range,
+m), ``--density`` (the arena grows with the swarm to keep 5 robots per m^2), ``--fault`` and
+``--faulty`` (k faulty robots of a kind), ``--screen-z`` (the robots' defence),
+``--track-tau`` (tracking mode), ``--fill-after`` / ``--t-change`` (the surface changes).
 
 Parameters (``swarm_analysis.core.experiments.SWEEPS``): ``eta`` (u^s only; u- and u+ run
 once as references unless ``--no-baselines``), ``fill`` (f), ``loss`` (message drop
@@ -20,6 +30,7 @@ the references exist at the same value, ``change_vs`` (paired bootstrap, as ``co
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 
@@ -35,12 +46,14 @@ from swarm_analysis.commands.run import (
 )
 from swarm_analysis.core import experiments as ex
 from swarm_robot.core.params import STRATEGIES
+from swarm_sim.core.world import FAULTS
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the sub-command."""
     p = subparsers.add_parser(
-        'sweep', help='sweep eta, fill, loss, robots or pattern difficulty',
+        'sweep', help='sweep eta, fill, loss, robots, pattern difficulty, faulty robots or '
+                      'tracking',
         description='Run every strategy over the values of one parameter on the same '
                     'randomized trials (docs/experiments.md).')
     p.add_argument('param', choices=list(ex.SWEEPS),
@@ -55,9 +68,46 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument('--no-baselines', action='store_true',
                    help='eta: do not run u- and u+ as references')
     add_setting_args(p, strategy=False)
+    add_study_args(p)
     add_output_args(p)
     p.set_defaults(func=run)
     return p
+
+
+def add_study_args(p: argparse.ArgumentParser) -> None:
+    """The options of the studies beyond the paper (docs/studies.md)."""
+    g = p.add_argument_group('beyond the paper (batch engine)')
+    g.add_argument('--burst-s', type=float, default=0.0, metavar='S',
+                   help='loss in Gilbert-Elliott bursts of mean S s at the same mean loss '
+                        '(default 0: independent loss)')
+    g.add_argument('--range', type=float, default=math.inf, metavar='M', dest='range_m',
+                   help='radio range, m (default inf)')
+    g.add_argument('--density', action='store_true',
+                   help="arena side 1 m x sqrt(robots / 5): the paper's density at any size")
+    g.add_argument('--fault', choices=FAULTS, default='stuck0',
+                   help='kind of the faulty robots (default stuck0)')
+    g.add_argument('--faulty', type=int, default=0, metavar='K',
+                   help='faulty robots per trial (default 0; the faulty sweep sets it)')
+    g.add_argument('--screen-z', type=float, default=0.0, metavar='Z',
+                   help="defence: drop a sender's messages when they disagree with the "
+                        "robot's own observations by more than Z standard errors (default 0: "
+                        'off)')
+    g.add_argument('--track-tau', type=float, default=0.0, metavar='S', dest='track_tau_s',
+                   help='tracking mode: evidence time constant, s (default 0: off)')
+    g.add_argument('--fill-after', type=float, default=None, metavar='F',
+                   help='the surface changes to fill ratio F at --t-change (default: fixed)')
+    g.add_argument('--t-change', type=float, default=600.0, metavar='S', dest='t_change_s',
+                   help='time of the surface change, s (default 600)')
+
+
+def study_fields(args: argparse.Namespace) -> dict:
+    """The ``Setting`` fields of the study options."""
+    if args.burst_s < 0:
+        raise ValueError(f'--burst-s {args.burst_s} is out of range: must be >= 0')
+    return dict(burst_s=args.burst_s, range_m=args.range_m, density=args.density,
+                fault=args.fault, faulty=args.faulty, screen_z=args.screen_z,
+                track_tau_s=args.track_tau_s, fill_after=args.fill_after,
+                t_change_s=args.t_change_s)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     check_trials(args.trials)
     spec = ex.SWEEPS[args.param]
     values = args.values if args.values is not None else list(spec['values'])
-    base = setting_from_args(args)
+    base = setting_from_args(args, **study_fields(args))
     settings = ex.sweep_settings(args.param, values, base, args.strategies,
                                  baselines=not args.no_baselines)
     wall0 = time.perf_counter()

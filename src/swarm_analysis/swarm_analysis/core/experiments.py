@@ -74,6 +74,8 @@ FILL_GRID = (0.44, 0.48, 0.52, 0.56)
 LOSS_GRID = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
 ROBOTS_GRID = (5, 10, 20, 50, 100)
 DIFFICULTY_GRID = (-0.6, -0.3, 0.0, 0.3, 0.6)
+FAULTY_GRID = (0, 1, 2)
+TRACK_GRID = (0.0, 50.0, 100.0, 200.0, 400.0)
 DEFAULT_SENSOR = {'paper': 'ideal', 'rugbotsim': 'gamma'}
 
 
@@ -113,6 +115,15 @@ class Setting:
     params_file: str | None = None
     overrides: tuple = ()
     morans_i: float | None = None
+    burst_s: float = 0.0
+    range_m: float = math.inf
+    density: bool = False
+    faulty: int = 0
+    fault: str = 'stuck0'
+    screen_z: float = 0.0
+    track_tau_s: float = 0.0
+    fill_after: float | None = None
+    t_change_s: float = 600.0
     label: str = ''
     sweep: str = ''
     value: float = math.nan
@@ -148,15 +159,29 @@ class Setting:
     def robot_config(self) -> RobotConfig:
         """The robots' parameters of this setting."""
         return _robot_config(self.preset, self.params_file, self.overrides, self.strategy,
-                             self.eta)
+                             self.eta, self.screen_z, self.track_tau_s)
 
     def world_config(self) -> WorldConfig:
         """The simulated world of this setting."""
-        return world_config(self.preset, self.robots, self.fill, self.sensor_name, self.dt)
+        w = world_config(self.preset, self.robots, self.fill, self.sensor_name, self.dt)
+        change = dict(faulty=self.faulty, fault=self.fault, fill_after=self.fill_after,
+                      t_change_s=self.t_change_s)
+        if self.density:
+            # the paper's density (5 robots on 1 m x 1 m): the side grows as sqrt(robots / 5)
+            side = w.arena.size_m * math.sqrt(self.robots / 5.0)
+            change['arena'] = ArenaParams(size_m=side, tiles_per_side=w.arena.tiles_per_side)
+        return replace(w, **change)
 
     def radio_params(self) -> RadioParams:
-        """The broadcast's loss model (i.i.d. drop with probability ``loss``)."""
-        return RadioParams(drop_prob=self.loss)
+        """The broadcast's loss model: mean loss ``loss``, i.i.d. (``burst_s`` = 0) or in
+        Gilbert-Elliott bursts of mean ``burst_s`` s (every copy lost in the bad state, none
+        in the good one, mean good time ``burst_s (1 - loss) / loss``, so the long-run loss
+        is ``loss``); a receiver beyond ``range_m`` never hears."""
+        if self.burst_s > 0.0 and 0.0 < self.loss < 1.0:
+            return RadioParams(drop_prob=0.0, ge_mean_bad_s=self.burst_s, ge_loss_bad=1.0,
+                               ge_mean_good_s=self.burst_s * (1.0 - self.loss) / self.loss,
+                               range_m=self.range_m)
+        return RadioParams(drop_prob=self.loss, range_m=self.range_m)
 
     def to_dict(self) -> dict:
         """JSON-able description, with the resolved sensor and the effective eta."""
@@ -168,7 +193,8 @@ class Setting:
 
 
 @functools.lru_cache(maxsize=256)
-def _robot_config(preset_name, params_file, overrides, strategy, eta) -> RobotConfig:
+def _robot_config(preset_name, params_file, overrides, strategy, eta, screen_z=0.0,
+                  track_tau_s=0.0) -> RobotConfig:
     cfg = preset(preset_name)
     if params_file:
         cfg = load_config(params_file, cfg)
@@ -177,7 +203,12 @@ def _robot_config(preset_name, params_file, overrides, strategy, eta) -> RobotCo
     change = {'strategy': strategy}
     if eta is not None:
         change['eta'] = float(eta)
-    return replace(cfg, strategy=replace(cfg.strategy, **change))
+    cfg = replace(cfg, strategy=replace(cfg.strategy, **change))
+    if screen_z:
+        cfg = replace(cfg, receive=replace(cfg.receive, screen_z=float(screen_z)))
+    if track_tau_s:
+        cfg = replace(cfg, decision=replace(cfg.decision, track_tau_s=float(track_tau_s)))
+    return cfg
 
 
 def world_config(preset_name: str = 'paper', robots: int = 5, fill: float = 0.48,
@@ -295,7 +326,12 @@ def trial_rows(records: Sequence[dict], setting: Setting, extra: dict | None = N
             'preset': setting.preset, 'strategy': setting.strategy, 'eta': cfg.strategy.eta,
             'k': cfg.strategy.k, 'fill_nominal': setting.fill, 'robots': setting.robots,
             'loss': setting.loss, 'sensor': setting.sensor_name,
-            'target_morans_i': math.nan if setting.morans_i is None else setting.morans_i}
+            'target_morans_i': math.nan if setting.morans_i is None else setting.morans_i,
+            'burst_s': setting.burst_s, 'range_m': setting.range_m,
+            'arena_m': setting.world_config().arena.size_m, 'fault': setting.fault,
+            'screen_z': setting.screen_z, 'track_tau_s': setting.track_tau_s,
+            'fill_after': math.nan if setting.fill_after is None else setting.fill_after,
+            't_change_s': setting.t_change_s}
     head.update({p: flat[p] for p in PSO_PARAMS})
     if extra:
         head.update(extra)
@@ -360,7 +396,7 @@ def summarize(rows: Sequence[dict], rng: np.random.Generator | None = None) -> d
     """
     dt = np.array([r['decision_time'] for r in rows], dtype=float)
     acc = np.array([r['accuracy'] for r in rows], dtype=float)
-    n_rob = np.array([r['n_robots'] for r in rows], dtype=float)
+    n_rob = np.array([r['n_robots'] - r.get('n_faulty', 0) for r in rows], dtype=float)
     out = {'decision_time': stats.describe(dt)}
     a = stats.describe(acc)
     out['accuracy'] = {k: a[k] for k in ('mean', 'median', 'std')}
@@ -453,6 +489,11 @@ SWEEPS = {
                'help': 'swarm size (5-100 robots)'},
     'difficulty': {'field': 'morans_i', 'values': DIFFICULTY_GRID, 'cast': float,
                    'help': "target Moran's I of the pattern (-1: checkerboard, 0.65: halves)"},
+    'faulty': {'field': 'faulty', 'values': FAULTY_GRID, 'cast': int,
+               'help': 'faulty robots k of N (the fault: --fault; the defence: --screen-z)'},
+    'track': {'field': 'track_tau_s', 'values': TRACK_GRID, 'cast': float,
+              'help': 'tracking time constant of the evidence, s (0 = the paper; the '
+                      'surface change: --fill-after, --t-change)'},
 }
 
 

@@ -62,7 +62,8 @@ PARAM_LABEL = {'gamma0_ms': '\u03b3\u2080 (ms)', 'gamma_ms': '\u03b3 (ms)',
                'tau_ms': '\u03c4 (ms)', 'theta_c_mm': '\u03b8_c (mm)',
                'theta_o': '\u03b8_o'}
 SWEEP_LABEL = {'eta': '\u03b7', 'fill': 'fill ratio f', 'loss': 'message loss',
-               'robots': 'robots', 'difficulty': "target Moran's I"}
+               'robots': 'robots', 'difficulty': "target Moran's I",
+               'faulty': 'faulty robots k', 'track': 'tracking time constant (s, 0 = off)'}
 N_BOOT = 2000          # bootstrap resamples of the figures' intervals
 CAPTION_SIZE = 7.5
 DPI = 150
@@ -108,7 +109,7 @@ def _col(trials: pd.DataFrame, name: str, default=math.nan) -> np.ndarray:
 def trial_outcomes(trials: pd.DataFrame) -> pd.DataFrame:
     """Per trial: ``decision_time`` (s, T_end if censored), ``censored`` (some robot undecided
     at T_end), ``frac_correct`` (robots with the correct final decision / robots) and
-    ``belief_accuracy`` (the ``accuracy`` column)."""
+    ``belief_accuracy`` (the ``accuracy`` column); faulty robots (``n_faulty``) do not count."""
     dt = _col(trials, 'decision_time')
     t_end = _col(trials, 't_end')
     if 'all_decided' in trials.columns:
@@ -119,7 +120,7 @@ def trial_outcomes(trials: pd.DataFrame) -> pd.DataFrame:
     if not np.isfinite(n_rob).all():
         n_rob = _col(trials, 'robots')
     if 'n_correct' in trials.columns and np.isfinite(n_rob).all():
-        frac = _col(trials, 'n_correct') / n_rob
+        frac = _col(trials, 'n_correct') / (n_rob - _col(trials, 'n_faulty', 0.0))
     else:
         frac = _col(trials, 'accuracy')
     return pd.DataFrame({'decision_time': dt, 'censored': censored, 'frac_correct': frac,

@@ -43,8 +43,8 @@ EPS_S = 1e-9
  P_RUN_MAX_S, P_CA_IN_TAU, P_SPEED, P_TURN_RATE, P_TURN_IN_TAU, P_TAU_RESET,
  P_THETA_O, P_P_C, P_ALPHA0, P_BETA0, P_COUNTS_RECEIVED, P_OWN_SAMPLE_ONLY, P_CAN_REVISE,
  P_INTEGER_PRIOR, P_STRATEGY, P_ETA, P_K, P_POLICY, P_DEPTH, P_READ_PER,
- P_THETA_E, P_PAUSE_IN_TAU) = range(29)
-N_PARAMS = 29
+ P_THETA_E, P_PAUSE_IN_TAU, P_TRACK_TAU, P_SCREEN_Z, P_SCREEN_MIN) = range(32)
+N_PARAMS = 32
 RUN_CLAMPS = ('clamp', 'abs', 'redraw')
 STRATEGY_CODES = ('none', 'positive', 'soft')
 POLICY_CODES = ('all', 'fifo3')
@@ -88,8 +88,10 @@ def pack_config(cfg: RobotConfig) -> np.ndarray:
     v[P_BETA0] = d.beta0
     v[P_COUNTS_RECEIVED] = float(d.theta_o_counts_received)
     v[P_OWN_SAMPLE_ONLY] = float(d.decide_on_own_sample_only)
-    v[P_CAN_REVISE] = float(s.strategy == 'soft' and d.soft_revises)
-    v[P_INTEGER_PRIOR] = float(float(d.alpha0).is_integer() and float(d.beta0).is_integer())
+    tracking = d.track_tau_s > 0.0
+    v[P_CAN_REVISE] = float((s.strategy == 'soft' and d.soft_revises) or tracking)
+    v[P_INTEGER_PRIOR] = float(float(d.alpha0).is_integer() and float(d.beta0).is_integer()
+                               and not tracking)
     v[P_STRATEGY] = STRATEGY_CODES.index(s.strategy)
     v[P_ETA] = s.eta
     v[P_K] = s.k
@@ -97,6 +99,9 @@ def pack_config(cfg: RobotConfig) -> np.ndarray:
     v[P_DEPTH] = r.depth
     v[P_READ_PER] = READ_PER_CODES.index(r.read_per)
     v[P_THETA_E] = cfg.sensing.theta_e
+    v[P_TRACK_TAU] = d.track_tau_s
+    v[P_SCREEN_Z] = r.screen_z
+    v[P_SCREEN_MIN] = r.screen_min
     return v
 
 
@@ -592,6 +597,50 @@ def link_rows(u, prev_bad, t_prev, now, rp, ok_out, dup_out, bad_out):
         bad_out[j] = bad
 
 
+# -- beyond the paper: tracking mode and the sender screen ------------------------------------
+
+@kernel(inline=True)
+def forget_row(i, dt, P, bs):
+    """Tracking mode: the evidence of row ``i`` decays by exp(-dt / track_tau_s) towards the
+    prior (alpha0, beta0); the belief p is recomputed at the next own sample."""
+    g = math.exp(-dt / P[P_TRACK_TAU])
+    a0 = P[P_ALPHA0]
+    b0 = P[P_BETA0]
+    bs[0][i] = a0 + (bs[0][i] - a0) * g
+    bs[1][i] = b0 + (bs[1][i] - b0) * g
+
+
+@kernel(inline=True)
+def screen_row(i, sender, value, P, bs, fs):
+    """The defence: True if row ``i`` uses a message ``value`` from robot ``sender``.
+
+    ``fs = (n_from, ones_from)`` (rows x senders) count every message heard from each sender.
+    Once the sender has sent ``screen_min`` messages and the robot has made ``screen_min`` own
+    observations, the message is dropped when |r_s - o| > screen_z * se with r_s the sender's
+    share of ones, o = (own ones + 1) / (own + 2) and se = sqrt(o (1 - o) (1/n_s + 1/n_own)):
+    a sender that disagrees with what the robot sees itself stops counting.
+    """
+    n_from, ones_from = fs
+    ns = n_from[i, sender] + 1
+    n_from[i, sender] = ns
+    ones_from[i, sender] += value
+    m = P[P_SCREEN_MIN]
+    no = bs[2][i]
+    if ns < m or no < m:
+        return True
+    o = (bs[4][i] + 1.0) / (no + 2.0)
+    r = ones_from[i, sender] / ns
+    se = math.sqrt(o * (1.0 - o) * (1.0 / ns + 1.0 / no))
+    return abs(r - o) <= P[P_SCREEN_Z] * se
+
+
+@kernel
+def screen_rows(rows, senders, values, P, bs, fs, keep_out):
+    """``screen_row`` for each (row, sender, value) in order."""
+    for j in range(rows.shape[0]):
+        keep_out[j] = screen_row(rows[j], senders[j], values[j], P, bs, fs)
+
+
 # -- one robot step (Algorithm 1's order) ---------------------------------------------------
 
 @kernel(inline=True)
@@ -618,6 +667,8 @@ def step_row(i, now, dt, tofmin, sensed, obs, inbox, n_in, P, ws, bs, tb, q, buf
     nch = 0
     d_f = bs[7]
     msg = -1
+    if P[P_TRACK_TAU] > 0.0:
+        forget_row(i, dt, P, bs)
     if sensed:
         old = d_f[i]
         if observe_row(i, obs, now, P, bs, tb):

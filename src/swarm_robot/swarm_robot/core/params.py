@@ -355,6 +355,7 @@ class DecisionParams(_Validated):
     decide_on_own_sample_only: bool = True
     soft_revises: bool = True
     accuracy_at: str = 'end'
+    track_tau_s: float = 0.0
 
     SPECS: ClassVar[dict[str, ParamSpec]] = {
         'theta_o': ParamSpec(_I, 0, 10**9, description='a decision needs strictly more '
@@ -375,6 +376,11 @@ class DecisionParams(_Validated):
                                  "mean belief in the correct answer at the swarm's decision "
                                  "time ('end', the paper) or at each robot's own decision "
                                  "('decision')"),
+        'track_tau_s': ParamSpec(_F, 0.0, 1e9, description='tracking mode (beyond the '
+                                 'paper): the evidence alpha - alpha0, beta - beta0 decays by '
+                                 'exp(-dt / track_tau_s) every step and every strategy may '
+                                 'revise its decision, s (0 = off: evidence kept for ever, the '
+                                 'paper)'),
     }
 
 
@@ -444,6 +450,8 @@ class ReceiveParams(_Validated):
     policy: str = 'all'
     depth: int = 3
     read_per: str = 'sample'
+    screen_z: float = 0.0
+    screen_min: int = 10
 
     SPECS: ClassVar[dict[str, ParamSpec]] = {
         'policy': ParamSpec(_C, choices=RECEIVE_POLICIES, description='all = integrate every '
@@ -451,6 +459,12 @@ class ReceiveParams(_Validated):
         'depth': ParamSpec(_I, 1, 4096, description='fifo3: queue depth (nRF24 RX FIFO: 3)'),
         'read_per': ParamSpec(_C, choices=('sample', 'step'), description='fifo3: a cycle is '
                               'one sampling cycle (Algorithm 1 loop) or one control step'),
+        'screen_z': ParamSpec(_F, 0.0, 1e3, description='defence (beyond the paper): a message '
+                              "is dropped when its sender's share of ones differs from the "
+                              "robot's own observations' by more than screen_z standard "
+                              'errors (0 = off: every message is used)'),
+        'screen_min': ParamSpec(_I, 1, 10**6, description='defence: messages of a sender and '
+                                'own observations needed before the screen can drop'),
     }
 
 

@@ -28,8 +28,10 @@ DEFAULT_BUFFER = 256
 # offsets), CAMERA (the sim camera's noise). Per robot: WALK (the walk and the messages'
 # draws), SENSOR (the sensor model's draws), RADIO (the broadcast's link model, one uniform
 # per offered copy), TOF (ToF noise). Slot 4 is free (kept so the other slots, and so every
-# seed's streams, stay as they are).
+# seed's streams, stay as they are). PATTERN_AFTER (trial-wide): the tiles a changing surface
+# switches on or off at its change time.
 PATTERN, POSES, MOTORS, WALK, _FREE, SENSOR, RADIO, TOF, CAMERA = range(9)
+PATTERN_AFTER = 9
 
 
 def spawn_generators(seed: int | np.random.SeedSequence, n: int) -> list[np.random.Generator]:

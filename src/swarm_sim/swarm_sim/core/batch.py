@@ -60,7 +60,13 @@ from swarm_sim.core import sensors as sensor_models
 from swarm_sim.core.arena import morans_i, pattern_entropy
 from swarm_sim.core.kinematics import Bodies
 from swarm_sim.core.radio import RadioParams
-from swarm_sim.core.world import robot_generators, trial_setup, WorldConfig
+from swarm_sim.core.world import (
+    FAULTS,
+    pattern_after,
+    robot_generators,
+    trial_setup,
+    WorldConfig,
+)
 
 EPS_T = 1e-9
 WALK_BUFFER = 1024          # uniforms buffered per row (refills are rare; values do not change)
@@ -233,6 +239,10 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
     for c, sensor in zip(cfgs, sensors):
         sensor.check_threshold(c.sensing.theta_e)
     sensor_kind, gp = _sensor_kind(sensors)
+    changing = world.fill_after is not None
+    if changing and sensor_kind == bk.SENSOR_PYTHON:
+        raise ValueError(f'sensor={world.sensor!r} is not allowed with a changing surface '
+                         '(fill_after): must be a compiled sensor model')
     tile_m, k_tiles = float(world.arena.tile_m), int(world.arena.tiles_per_side)
 
     walk_buffer = int(min(WALK_BUFFER, max(64, WALK_BUFFER_TOTAL // n)))
@@ -294,6 +304,7 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
     tr = (np.full((n_steps + 1, n, 7), np.nan) if trace
           else np.zeros((0, 0, 7)))
     need_tof = ns if world.tof.noise_sd_mm > 0 else 0
+    ext, grids_after = _extensions(seed, trial_ids, world, cfgs, setups, T, R)
     t1 = time.perf_counter()
     prof['setup'] = t1 - wall0
 
@@ -306,7 +317,7 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
             sa, rp, gp, walk.arrays(), state.arrays(), tbl, body, rad, queue, pend_val, pend_n,
             walk_streams.arrays(), _stream_arrays(radio_streams), _stream_arrays(tof_streams),
             _stream_arrays(sensor_streams), trial_k, status, t_stop, changes.arrays(),
-            samples.arrays(), sdue, obs_in, scratch, tr)
+            samples.arrays(), sdue, obs_in, scratch, tr, ext)
         k1 = time.perf_counter()
         prof['kernel'] += k1 - k0
         if left == 0:
@@ -349,8 +360,11 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
         prof['python'] += time.perf_counter() - k1
 
     r0 = time.perf_counter()
+    if changing:
+        fill = grids_after.reshape(T, -1).mean(axis=1)
     records = _records(seed, trial_ids, cfgs, pset, R, dt, float(t_end), trial_k, t_stop,
-                       fill, meta, state, walk, rad, queue, changes, samples, log_samples)
+                       fill, meta, state, walk, rad, queue, changes, samples, log_samples,
+                       world)
     if trace:
         for i, rec in enumerate(records):
             rec['trace'] = tr[:int(trial_k[i]) + 1, i * R:(i + 1) * R].copy()
@@ -359,6 +373,33 @@ def run_batch(robot_cfg: RobotConfig | Sequence[RobotConfig], seed: int, trials,
     wall = time.perf_counter() - wall0
     return BatchResult(records, robot_steps, int(trial_k.max()), wall,
                        float(trial_k.sum()) * dt, prof, time.process_time() - cpu0)
+
+
+def _extensions(seed, trial_ids, world: WorldConfig, cfgs, setups, T: int, R: int):
+    """The trial loop's ``ext`` (faulty robots, the defence's counts, the changing surface)
+    and the surfaces after the change (None for a fixed surface)."""
+    n = T * R
+    fault = np.zeros(n, dtype=np.int8)
+    if world.faulty:
+        fault.reshape(T, R)[:, :world.faulty] = FAULTS.index(world.fault) + 1
+    screen = any(c.receive.screen_z > 0 for c in cfgs)
+    shape = (n, R) if screen else (1, 1)
+    n_from = np.zeros(shape, dtype=np.int64)
+    ones_from = np.zeros(shape, dtype=np.int64)
+    pend_src = np.zeros((2, n, max(R - 1, 1)) if screen else (2, 1, 1), dtype=np.int64)
+    k = world.arena.tiles_per_side
+    xp = np.zeros(2)
+    grids_after = None
+    if world.fill_after is not None:
+        grids_after = np.stack([pattern_after(seed, int(j), world, s.pattern)
+                                for j, s in zip(trial_ids, setups)])
+        xp[bk.X_T_CHANGE] = world.t_change_s
+        xp[bk.X_CORRECT_AFTER] = float(metrics.correct_decision(
+            grids_after[0].mean()))
+        ga = np.ascontiguousarray(grids_after.astype(np.float64))
+    else:
+        ga = np.zeros((0, k, k))
+    return (fault, n_from, ones_from, pend_src, ga, xp), grids_after
 
 
 def _initial_states(n: int, R: int, walk_streams: Streams, cfgs: list, pset: np.ndarray):
@@ -388,7 +429,7 @@ def _initial_states(n: int, R: int, walk_streams: Streams, cfgs: list, pset: np.
 
 
 def _records(seed, trial_ids, cfgs, pset, R, dt, t_end, trial_k, t_stop, fill, meta, st,
-             walk, rad, queue, changes, samples, log_samples) -> list:
+             walk, rad, queue, changes, samples, log_samples, world=_DEFAULT_WORLD) -> list:
     T = trial_ids.size
     shape = (T, R)
     d_f = st.d_f.reshape(shape)
@@ -397,10 +438,19 @@ def _records(seed, trial_ids, cfgs, pset, R, dt, t_end, trial_k, t_stop, fill, m
     p_dec = st.p_at_decision.reshape(shape)
     alpha = st.alpha.reshape(shape)
     beta = st.beta.reshape(shape)
-    m = metrics.trial_metrics(d_f, dtime, p_dec, fill, t_end, p_end=p)
+    h = slice(world.faulty, R)          # the honest robots: the trial's metrics are theirs
+    m = metrics.trial_metrics(d_f[:, h], dtime[:, h], p_dec[:, h], fill, t_end, p_end=p[:, h])
     m = {k: np.atleast_1d(np.asarray(v)) for k, v in m.items()}
-    acc_end = np.atleast_1d(metrics.trial_metrics(d_f, dtime, p_dec, fill, t_end, p_end=p,
+    acc_end = np.atleast_1d(metrics.trial_metrics(d_f[:, h], dtime[:, h], p_dec[:, h], fill,
+                                                  t_end, p_end=p[:, h],
                                                   accuracy_at='end')['accuracy'])
+    if world.fill_after is not None:
+        # a changing surface: the swarm's decision is the moment every honest robot holds the
+        # decision correct after the change (the trial stops then), T_end if it never does
+        want = np.array([metrics.correct_decision(f) for f in fill])
+        held = (t_stop >= world.t_change_s - 1e-9) & np.all(d_f[:, h] == want[:, None], axis=1)
+        m['decision_time'] = np.where(held, t_stop, t_end)
+        m['all_decided'] = held
     at_end = np.array([cfgs[c].decision.accuracy_at == 'end' for c in pset])
     acc_dec = m['accuracy']
     m['accuracy'] = np.where(at_end, acc_end, acc_dec)
@@ -418,7 +468,9 @@ def _records(seed, trial_ids, cfgs, pset, R, dt, t_end, trial_k, t_stop, fill, m
         'robot_n_own': st.n_own.reshape(shape), 'robot_n_recv': n_recv, 'robot_cost': eps,
         'robot_msgs_sent': sent, 'robot_msgs_lost': lost,
         'robot_n_samples': walk.n_samples.reshape(shape),
-        'robot_n_avoid': walk.n_avoid.reshape(shape)}
+        'robot_n_avoid': walk.n_avoid.reshape(shape),
+        'robot_fault': np.where(np.arange(R) < world.faulty, world.fault, 'honest')[None, :]
+        .repeat(T, axis=0)}
     per_robot = {k: v.tolist() for k, v in per_robot.items()}
     ch = _group(changes.used(), T)
     sm = _group(samples.used(), T) if log_samples else None
@@ -433,6 +485,7 @@ def _records(seed, trial_ids, cfgs, pset, R, dt, t_end, trial_k, t_stop, fill, m
         rec['accuracy'] = float(m['accuracy'][i])
         rec['accuracy_at_decision'] = float(acc_dec[i])
         rec['accuracy_at_end'] = float(acc_end[i])
+        rec['n_faulty'] = int(world.faulty)
         rec['n_decided'] = int(m['n_decided'][i])
         rec['n_correct'] = int(m['n_correct'][i])
         rec['all_decided'] = bool(m['all_decided'][i])

@@ -33,6 +33,10 @@ register(__file__, rk.__file__, sk.__file__)
 
 RUN, DONE, NEED_PY, AWAIT, RESUME, NEED_LOG = 0, 1, 2, 3, 4, 5
 SENSOR_IDEAL, SENSOR_GAMMA, SENSOR_PYTHON, SENSOR_ACCEL = 0, 1, 2, 3
+# faulty robots (``swarm_sim.core.world.FAULTS``; 0 = honest)
+HONEST, STUCK0, STUCK1, SILENT, LIAR, FIXED0, FIXED1 = range(7)
+# the changing surface (``xp`` of ``ext``): time of the change, correct decision after it
+X_T_CHANGE, X_CORRECT_AFTER = range(2)
 
 
 @kernel(inline=True)
@@ -173,11 +177,42 @@ def _drive(t, r0, R, dt, size, radius, pi, pj, npair, body, vcmd, wcmd, d2, bad)
                          (2.0 * radius) ** 2, blocked, d2, bad)
 
 
+@kernel(inline=True)
+def _screen_inbox(r, r0, n_in, P, bs, vals, srcs, fs):
+    """The defence (``step_row``'s input): drop the inbox messages ``screen_row`` refuses,
+    keeping the others in order; returns how many are left."""
+    kept = 0
+    for j in range(n_in):
+        v = vals[j]
+        if rk.screen_row(r, srcs[j], np.int64(v), P, bs, fs):
+            vals[kept] = v
+            kept += 1
+    return kept
+
+
+@kernel(inline=True)
+def _faulty_message(kind, msg, o):
+    """What a faulty robot broadcasts instead of ``msg`` (-1: nothing)."""
+    if msg < 0 or kind == HONEST or kind == STUCK0 or kind == STUCK1:
+        return msg
+    if kind == SILENT:
+        return -1
+    if kind == LIAR:
+        return 1 - o
+    return 0 if kind == FIXED0 else 1
+
+
 @kernel
 def _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp, rp, ws, bs,
-         tbl, body, rad, q, pend_val, pend_n, sw, sr, ss, sdue, obs_in, scratch, lc, ls):
+         tbl, body, rad, q, pend_val, pend_n, sw, sr, ss, sdue, obs_in, scratch, lc, ls, ext):
     """Every robot of trial t acts at now = k dt (``step_row``), in robot order; what each
-    broadcasts goes through the radio into the receivers' inboxes for step k + 1."""
+    broadcasts goes through the radio into the receivers' inboxes for step k + 1.
+
+    ``ext = (fault, n_from, ones_from, pend_src, grids_after, xp)``: each row's fault kind,
+    the defence's per-sender counts, the senders of the inboxes, the surface after the change
+    and its time (``xp``; no change when ``grids_after`` is empty)."""
+    fault, n_from, ones_from, pend_src = ext[0], ext[1], ext[2], ext[3]
+    screen = P[rk.P_SCREEN_Z] > 0.0
     tofmin, vcmd, wcmd = scratch[0], scratch[1], scratch[2]
     recv, dupb, chg = scratch[8], scratch[9], scratch[10]
     x, y = body[0], body[1]
@@ -202,13 +237,22 @@ def _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp
                 o = np.int64(1 if e > P[rk.P_THETA_E] else 0)
             else:
                 o = np.int64(obs_in[r])
+            if fault[r] == STUCK0:
+                o = np.int64(0)
+            elif fault[r] == STUCK1:
+                o = np.int64(1)
         n_in = pend_n[cur, r]
         pend_n[cur, r] = 0
+        if screen and n_in:
+            n_in = _screen_inbox(r, r0, n_in, P, bs, pend_val[cur, r], pend_src[cur, r],
+                                 (n_from, ones_from))
         v, w, _, done, msg, nch = rk.step_row(r, now, dt, tofmin[r], sensed, o,
                                               pend_val[cur, r], n_in, P, ws, bs, tbl, q,
                                               sw[0], sw[1], chg)
         if sensed and log_samples:
             _log_sample(t, r, r0, now, x[r], y[r], o, e, bs, ls)
+        if fault[r] != HONEST:
+            msg = _faulty_message(fault[r], msg, o)
         sdue[r] = done
         vcmd[r] = v
         wcmd[r] = w
@@ -221,6 +265,8 @@ def _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp
             for j in range(nd):  # a duplicated copy arrives once (the filter drops the copy)
                 rr = recv[j]
                 pend_val[nxt, rr, pend_n[nxt, rr]] = msg
+                if screen:
+                    pend_src[nxt, rr, pend_n[nxt, rr]] = r - r0
                 pend_n[nxt, rr] += 1
 
 
@@ -237,9 +283,19 @@ def _trace(k, r0, R, bs, body, trace):
 
 
 @kernel(inline=True)
-def _all_decided(r0, R, d_f):
+def _all_decided(r0, R, d_f, fault):
+    """Every honest robot of the trial has decided."""
     for r in range(r0, r0 + R):
-        if d_f[r] == rk.UNDECIDED:
+        if d_f[r] == rk.UNDECIDED and fault[r] == HONEST:
+            return False
+    return True
+
+
+@kernel(inline=True)
+def _all_hold(r0, R, d_f, fault, want):
+    """Every honest robot of the trial holds decision ``want``."""
+    for r in range(r0, r0 + R):
+        if d_f[r] != want and fault[r] == HONEST:
             return False
     return True
 
@@ -256,7 +312,7 @@ def _any_due(r0, R, sdue):
 def run_trials(max_steps, dt, n_steps, R, size, radius, noise_margin, exact, log_samples,
                sensor_kind, tile_m, k_tiles, prm, pset, grids, pi, pj, tp, ca, sa, rp, gp,
                ws, bs, tbl, body, rad, q, pend_val, pend_n, sw, sr, st, ss, trial_k, status,
-               t_stop, lc, ls, sdue, obs_in, scratch, trace):
+               t_stop, lc, ls, sdue, obs_in, scratch, trace, ext):
     """Advance the trials (see the module docstring); returns how many are not done.
 
     ``trace`` (steps + 1, rows, 7), or shape (0, 0, 7) for none: after the robots act at step
@@ -264,8 +320,9 @@ def run_trials(max_steps, dt, n_steps, R, size, radius, noise_margin, exact, log
 
     Step k of a trial (``trial_k`` counts the steps taken): its robots act at now = k dt on
     the poses at now (``_act``: sense, observe, decide, broadcast, receive, walk); a trial
-    whose robots have all decided, or that reached k = n_steps, stops at now; otherwise the
-    bodies are driven to (k + 1) dt.
+    whose honest robots have all decided (on a changing surface: all hold the decision that
+    is correct after the change, from the change on), or that reached k = n_steps, stops at
+    now; otherwise the bodies are driven to (k + 1) dt. ``ext``: see ``_act``.
     """
     n_trials = pset.shape[0]
     npair = R * (R - 1) // 2
@@ -275,6 +332,11 @@ def run_trials(max_steps, dt, n_steps, R, size, radius, noise_margin, exact, log
                    sk.ACCEL_DRAWS if sensor_kind == SENSOR_ACCEL else 0)
     tofmin, vcmd, wcmd, d2, bad, cph, sph, tb = (scratch[0], scratch[1], scratch[2], scratch[3],
                                                  scratch[4], scratch[5], scratch[6], scratch[7])
+    fault = ext[0]
+    grids_after = ext[4]
+    changing = grids_after.shape[0] > 0
+    t_change = ext[5][X_T_CHANGE]
+    want = np.int64(ext[5][X_CORRECT_AFTER])
     left = 0
     for t in range(n_trials):
         s0 = status[t]
@@ -310,13 +372,20 @@ def run_trials(max_steps, dt, n_steps, R, size, radius, noise_margin, exact, log
                 status[t] = RUN
             _tofs(r0, R, P, exact, noise_margin, size, radius, tp, ca, sa, ws, body, st,
                   tofmin, cph, sph, tb)
+            after = changing and k * dt >= t_change - 1e-9
+            if after:
+                grid = grids_after[t]
             _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp, rp,
                  ws, bs, tbl, body, rad, q, pend_val, pend_n, sw, sr, ss, sdue, obs_in,
-                 scratch, lc, ls)
+                 scratch, lc, ls, ext)
             if trace.shape[0] > k:
                 _trace(k, r0, R, bs, body, trace)
             steps += 1
-            if k >= n_steps or _all_decided(r0, R, bs[7]):
+            if changing:
+                stop = after and _all_hold(r0, R, bs[7], fault, want)
+            else:
+                stop = _all_decided(r0, R, bs[7], fault)
+            if k >= n_steps or stop:
                 over = True
                 t_stop[t] = k * dt
                 trial_k[t] = k

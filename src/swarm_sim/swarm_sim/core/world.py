@@ -20,7 +20,16 @@ from typing import ClassVar
 import numpy as np
 
 from swarm_robot.core.params import DT, N_ROBOTS, ParamSpec, Validated
-from swarm_robot.core.rng import child_seed, MOTORS, PATTERN, POSES, SENSOR, Streams, TOF
+from swarm_robot.core.rng import (
+    child_seed,
+    MOTORS,
+    PATTERN,
+    PATTERN_AFTER,
+    POSES,
+    SENSOR,
+    Streams,
+    TOF,
+)
 from swarm_sim.core import sensors as sensor_models
 from swarm_sim.core.arena import ArenaParams, load_world, random_pattern, tile_index
 from swarm_sim.core.kinematics import (
@@ -34,10 +43,21 @@ from swarm_sim.core.kinematics import (
 )
 from swarm_sim.core.tof import read_tof, ToFParams
 
+# faulty robots (beyond the paper; the batch engine's codes are ``batch_kernel.STUCK0`` ...)
+FAULTS = ('stuck0', 'stuck1', 'silent', 'liar', 'fixed0', 'fixed1')
+
 
 @dataclass(frozen=True)
 class WorldConfig(Validated):
-    """Everything about the simulated world of one trial (not the robots' algorithm)."""
+    """Everything about the simulated world of one trial (not the robots' algorithm).
+
+    Beyond the paper (batch engine): ``faulty`` robots (robots 0..faulty-1 of every trial) have
+    the fault ``fault``: a sensor stuck at 0 or 1, a silent radio, a liar that broadcasts the
+    opposite of its observation, or a fixed opinion 0 or 1; their own decisions do not count
+    in the trial's metrics. ``fill_after`` (with ``t_change_s``): the surface changes at
+    ``t_change_s``, tiles switched on or off at random until ``round(fill_after * tiles)``
+    vibrate (``change_pattern``).
+    """
 
     n_robots: int = 5
     arena: ArenaParams = field(default_factory=ArenaParams)
@@ -48,6 +68,10 @@ class WorldConfig(Validated):
     sensor: str = 'ideal'
     dt: float = 0.05
     pair_skin_m: float = 0.03
+    faulty: int = 0
+    fault: str = 'stuck0'
+    fill_after: float | None = None
+    t_change_s: float = 600.0
 
     PARTS: ClassVar[tuple[str, ...]] = ('arena', 'body', 'tof')
     SPECS: ClassVar[dict[str, ParamSpec]] = {
@@ -62,7 +86,22 @@ class WorldConfig(Validated):
         'dt': DT,
         'pair_skin_m': ParamSpec('float', 0.0, 1.0, lo_open=True, description='skin of the '
                                  'contact pair list (Verlet list), m'),
+        'faulty': ParamSpec('int', 0, 250, description='faulty robots in every trial (robots '
+                            '0..faulty-1; batch engine)'),
+        'fault': ParamSpec('choice', choices=FAULTS, description="the faulty robots' fault: "
+                           'sensor stuck at 0 / 1, silent radio, liar (broadcasts 1 - O), '
+                           'fixed opinion 0 / 1'),
+        'fill_after': ParamSpec('float', 0.0, 1.0, optional=True, description='changing '
+                                'surface: fill ratio from t_change_s on (None = fixed surface; '
+                                'batch engine)'),
+        't_change_s': ParamSpec('float', 0.0, 1e7, description='changing surface: time of the '
+                                'change, s'),
     }
+
+    def _check_together(self) -> None:
+        if self.faulty > self.n_robots:
+            raise ValueError(f'faulty={self.faulty} is out of range: must be in [0, n_robots='
+                             f'{self.n_robots}]')
 
     @classmethod
     def spec(cls, name: str) -> ParamSpec:
@@ -107,6 +146,27 @@ def trial_setup(seed: int, trial: int, cfg: WorldConfig, pattern=None) -> TrialS
     x, y, h = draw_start_poses(_rng(seed, trial, POSES), cfg.n_robots, cfg.arena, cfg.body)
     r_v, r_a = draw_motor_offsets(_rng(seed, trial, MOTORS), cfg.n_robots, cfg.body)
     return TrialSetup(pattern, x, y, h, r_v, r_a)
+
+
+def change_pattern(before: np.ndarray, fill_after: float, rng: np.random.Generator,
+                   arena: ArenaParams) -> np.ndarray:
+    """The surface after a change: ``before`` with still tiles switched on (or vibrating ones
+    off), chosen uniformly from ``rng``, until ``round(fill_after * tiles)`` vibrate."""
+    flat = np.asarray(before, dtype=bool).ravel().copy()
+    k = int(round(fill_after * flat.size))
+    on = int(flat.sum())
+    if k > on:
+        off = np.flatnonzero(~flat)
+        flat[off[rng.permutation(off.size)[:k - on]]] = True
+    elif k < on:
+        ones = np.flatnonzero(flat)
+        flat[ones[rng.permutation(ones.size)[:on - k]]] = False
+    return flat.reshape(arena.tiles_per_side, arena.tiles_per_side)
+
+
+def pattern_after(seed: int, trial: int, cfg: WorldConfig, before: np.ndarray) -> np.ndarray:
+    """Trial ``trial``'s surface after its change (``cfg.fill_after``), from ``before``."""
+    return change_pattern(before, cfg.fill_after, _rng(seed, trial, PATTERN_AFTER), cfg.arena)
 
 
 def robot_generators(seed: int, trials, kind: int, n_robots: int) -> list:
