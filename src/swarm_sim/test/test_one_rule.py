@@ -72,6 +72,22 @@ def test_live_robots_equal_batch_trial_zero(name, decision, seed, fill, strategy
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize('strategy', ['none', 'positive'])
+def test_the_sender_screen_and_the_tracking_mode_are_equal_too(strategy):
+    # beyond the paper (docs/studies.md): both options on, a lossy radio; the screen must
+    # drop some messages (else the case says nothing about it)
+    c = _cfg('paper', strategy, theta_o=30, track_tau_s=60.0)
+    cfg = dataclasses.replace(c, receive=dataclasses.replace(c.receive, screen_z=1.5))
+    radio = RadioParams(drop_prob=0.1)
+    world = WorldConfig(n_robots=4)
+    rec = run_batch(cfg, 5, [0], world, radio, t_end=200.0, trace=True).records[0]
+    trial = InProcessTrial(cfg, world, radio, t_end=200.0)
+    live = trial.run(5)
+    assert _same(rec['trace'], live['trace']), _first_difference(rec['trace'], live['trace'])
+    assert sum(r.counters.msgs_screened for r in live['robots']) > 0
+
+
+@pytest.mark.slow
 def test_fifo_queue_and_bursty_duplicating_radio_are_equal_too():
     c = _cfg('paper', 'soft', theta_o=30)
     cfg = dataclasses.replace(c, receive=dataclasses.replace(c.receive, policy='fifo3'))

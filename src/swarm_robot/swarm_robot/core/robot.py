@@ -87,6 +87,7 @@ class Counters:
     malformed_inputs: int = 0
     accel_chunks_lost: int = 0
     samples_missed: int = 0
+    msgs_screened: int = 0
 
 
 @dataclass(frozen=True)
@@ -234,6 +235,10 @@ class Robot:
         self._out_f = np.zeros((1, 2))
         self._out_i = np.zeros((1, 4), dtype=np.int64)
         self._chg = np.zeros((1, 2, 2), dtype=np.int64)
+        # the sender screen (receive.screen_z > 0): messages heard from each sender, and ones
+        self._screen = (np.zeros((1, n_robots), dtype=np.int64),
+                        np.zeros((1, n_robots), dtype=np.int64))
+        self._keep = np.zeros(1, dtype=bool)
 
     # inputs ---------------------------------------------------------------------------------
 
@@ -433,6 +438,9 @@ class Robot:
                 continue
             if dup:
                 self.counters.msgs_duplicate += 1
+            if self.cfg.receive.screen_z > 0.0 and not self._screened(sid, value):
+                self.counters.msgs_screened += 1
+                continue
             if k >= self._buf_in.shape[1]:
                 grown = np.zeros((1, 2 * self._buf_in.shape[1]), dtype=np.int8)
                 grown[:, :k] = self._buf_in[:, :k]
@@ -441,6 +449,14 @@ class Robot:
             k += 1
         self.counters.msgs_received += k
         return k
+
+    def _screened(self, sender_id: int, value: int) -> bool:
+        """The defence (``kernels.screen_row``, as the batch engine runs it): True if the
+        message is used."""
+        kernels.screen_rows(self._rows, np.array([sender_id - 1], dtype=np.int64),
+                            np.array([value], dtype=np.int64), self._P, self.state.arrays(),
+                            self._screen, self._keep)
+        return bool(self._keep[0])
 
     def _kind(self) -> int:
         s = self.cfg.strategy.strategy
