@@ -6,7 +6,15 @@
 
 from __future__ import annotations
 
-from swarm_robot.core.params import DROP_PROB, N_ROBOTS, ParamSpec, PRESETS, ROBOT_ID, SEED
+from swarm_robot.core.params import (
+    DROP_PROB,
+    FAULTS,
+    N_ROBOTS,
+    ParamSpec,
+    PRESETS,
+    ROBOT_ID,
+    SEED,
+)
 from swarm_robot.core.robot import SAMPLE_SOURCES
 
 ROBOT_NODE_SPECS: dict[str, ParamSpec] = {
@@ -27,4 +35,7 @@ ROBOT_NODE_SPECS: dict[str, ParamSpec] = {
                                   'period, s of sim time (a lock-step sim: its dt)'),
     'state_period_s': ParamSpec('float', 0.01, 3600.0, default=1.0, description='RobotState '
                                 'heartbeat period, s of sim time'),
+    'fault': ParamSpec('choice', choices=('honest',) + FAULTS, default='honest',
+                       description='beyond the paper: make this robot faulty: sensor stuck at '
+                       '0 / 1, silent radio, liar (broadcasts 1 - O), fixed opinion 0 / 1'),
 }

@@ -47,12 +47,14 @@ Parameters (read-only; ranges are enforced):
         request, or cut from an accelerometer stream.
     control_period_s (double, default 0.05): control period, s of sim time (the sim's dt).
     state_period_s (double, default 1.0): RobotState heartbeat period, s of sim time.
+    fault (string, 'honest' | 'stuck0' | 'stuck1' | 'silent' | 'liar' | 'fixed0' | 'fixed1',
+        default 'honest'): beyond the paper, a faulty robot (docs/studies.md).
     every parameter of swarm_robot.core.params (docs/algorithm.md): strategy, eta, k,
         gamma0_ms, gamma_ms, tau_ms, theta_c_mm, pause_ms, run_clamp, run_min_s, run_max_s,
         ca_in_tau, speed_mps, turn_rate_rad_s, turn_in_tau, tau_reset_on_turn, pause_in_tau,
         theta_o, p_c, alpha0, beta0, theta_o_counts_received, decide_on_own_sample_only,
-        soft_revises, accuracy_at, theta_e, hp_a1, hp_a2, hp_a3, rate_hz, window_s, policy,
-        depth, read_per.
+        soft_revises, accuracy_at, track_tau_s, theta_e, hp_a1, hp_a2, hp_a3, rate_hz,
+        window_s, policy, depth, read_per, screen_z, screen_min.
 """
 
 from __future__ import annotations
@@ -110,7 +112,7 @@ class RobotNode(Node):
         warm_up()
         self.robot = Robot(self.robot_id, self.cfg, seed=int(g('seed')), n_robots=n,
                            link=LinkParams(drop_prob=float(g('drop_prob'))),
-                           sample_source=g('sample_source'))
+                           sample_source=g('sample_source'), fault=g('fault'))
         self.period = float(g('control_period_s'))
         self.state_period = float(g('state_period_s'))
 

@@ -88,6 +88,20 @@ def test_the_sender_screen_and_the_tracking_mode_are_equal_too(strategy):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize('fault', ['stuck1', 'silent', 'liar', 'fixed0'])
+def test_faulty_robots_are_equal_too(fault):
+    # beyond the paper: robots 0 and 1 of 5 faulty (Robot(fault=...) as robot_node's
+    # parameter), the batch's faulty robots
+    cfg = _cfg('paper', 'positive', theta_o=30)
+    world = WorldConfig(faulty=2, fault=fault)
+    radio = RadioParams(drop_prob=0.1)
+    rec = run_batch(cfg, 6, [0], world, radio, t_end=200.0, trace=True).records[0]
+    live = InProcessTrial(cfg, world, radio, t_end=200.0).run(6)
+    assert _same(rec['trace'], live['trace']), _first_difference(rec['trace'], live['trace'])
+    assert rec['robot_fault'][:3] == [fault, fault, 'honest']
+
+
+@pytest.mark.slow
 def test_fifo_queue_and_bursty_duplicating_radio_are_equal_too():
     c = _cfg('paper', 'soft', theta_o=30)
     cfg = dataclasses.replace(c, receive=dataclasses.replace(c.receive, policy='fifo3'))

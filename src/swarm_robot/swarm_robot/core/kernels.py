@@ -634,6 +634,33 @@ def screen_row(i, sender, value, P, bs, fs):
     return abs(r - o) <= P[P_SCREEN_Z] * se
 
 
+# faulty robots: 0 = honest, then params.FAULTS in order
+HONEST, STUCK0, STUCK1, SILENT, LIAR, FIXED0, FIXED1 = range(7)
+
+
+@kernel(inline=True)
+def faulty_obs(kind, o):
+    """The observation a robot with fault ``kind`` takes instead of ``o``."""
+    if kind == STUCK0:
+        return 0
+    if kind == STUCK1:
+        return 1
+    return o
+
+
+@kernel(inline=True)
+def faulty_message(kind, msg, o):
+    """What a robot with fault ``kind`` broadcasts instead of ``msg`` (-1: nothing) after
+    observing ``o``."""
+    if msg < 0 or kind == HONEST or kind == STUCK0 or kind == STUCK1:
+        return msg
+    if kind == SILENT:
+        return -1
+    if kind == LIAR:
+        return 1 - o
+    return 0 if kind == FIXED0 else 1
+
+
 @kernel
 def screen_rows(rows, senders, values, P, bs, fs, keep_out):
     """``screen_row`` for each (row, sender, value) in order."""

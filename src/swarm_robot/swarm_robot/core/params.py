@@ -385,6 +385,8 @@ class DecisionParams(_Validated):
 
 
 STRATEGIES = ('none', 'positive', 'soft')
+# faulty robots (beyond the paper): kernels.faulty_obs / faulty_message, codes 1.. in order
+FAULTS = ('stuck0', 'stuck1', 'silent', 'liar', 'fixed0', 'fixed1')
 
 
 @dataclass(frozen=True)

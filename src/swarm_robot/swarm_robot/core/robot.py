@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from . import brain, kernels, rng
-from .params import RobotConfig
+from .params import FAULTS, RobotConfig
 from .receive import RxQueue, SeqFilter
 from .rng import child_seed, Streams
 from .vibration import magnitude, rms_energy
@@ -185,15 +185,22 @@ class Robot:
         accel_history_s: stream mode: how much accelerometer history to keep, s.
         window_wait_s: how long after a window ends to wait for its samples, s.
         min_window_fill: stream mode: fraction of a window's samples needed.
+        fault: 'honest', or a fault of ``params.FAULTS`` (beyond the paper: a stuck sensor, a
+            silent radio, a liar, a fixed opinion; ``kernels.faulty_obs`` /
+            ``faulty_message``, as the batch engine's faulty robots).
     """
 
     def __init__(self, robot_id: int, cfg: RobotConfig, seed: int = 0, n_robots: int = 1,
                  link: LinkParams | None = None, sample_source: str = 'request',
                  accel_history_s: float = 3.0, window_wait_s: float = 0.5,
-                 min_window_fill: float = 0.8):
+                 min_window_fill: float = 0.8, fault: str = 'honest'):
         if sample_source not in SAMPLE_SOURCES:
             raise ValueError(f'sample_source={sample_source!r} is not allowed: must be one of '
                              f'{", ".join(SAMPLE_SOURCES)}')
+        if fault not in ('honest',) + FAULTS:
+            raise ValueError(f'fault={fault!r} is not allowed: must be one of honest, '
+                             f'{", ".join(FAULTS)}')
+        self._fault = 0 if fault == 'honest' else FAULTS.index(fault) + 1
         if not 1 <= robot_id <= n_robots:
             raise ValueError(f'robot_id={robot_id} is out of range: must be in [1, n_robots='
                              f'{n_robots}]')
@@ -347,6 +354,8 @@ class Robot:
     def step(self, now: float, dt: float) -> StepResult:
         """One control step at ``now`` (s): the command for the next ``dt`` and what to send."""
         sensed, obs, energy = self._sense(now)
+        if self._fault:
+            obs = int(kernels.faulty_obs(self._fault, obs))
         n_in = self._take_inbox(now)
         tofmin = float(np.min(self.tof_mm[0])) if not np.isnan(self.tof_mm).any() else math.nan
         self.walk_streams.top_up(2)
@@ -361,6 +370,8 @@ class Robot:
                           buf, pos, self._out_f, self._out_i, self._chg)
         v, w = float(self._out_f[0, 0]), float(self._out_f[0, 1])
         start, done, msg, nch = (int(x) for x in self._out_i[0])
+        if self._fault:
+            msg = int(kernels.faulty_message(self._fault, msg, obs))
         res = StepResult(v=v, omega=w)
         self.last_step = now
         if sensed:

@@ -33,8 +33,6 @@ register(__file__, rk.__file__, sk.__file__)
 
 RUN, DONE, NEED_PY, AWAIT, RESUME, NEED_LOG = 0, 1, 2, 3, 4, 5
 SENSOR_IDEAL, SENSOR_GAMMA, SENSOR_PYTHON, SENSOR_ACCEL = 0, 1, 2, 3
-# faulty robots (``swarm_sim.core.world.FAULTS``; 0 = honest)
-HONEST, STUCK0, STUCK1, SILENT, LIAR, FIXED0, FIXED1 = range(7)
 # the changing surface (``xp`` of ``ext``): time of the change, correct decision after it
 X_T_CHANGE, X_CORRECT_AFTER = range(2)
 
@@ -190,18 +188,6 @@ def _screen_inbox(r, r0, n_in, P, bs, vals, srcs, fs):
     return kept
 
 
-@kernel(inline=True)
-def _faulty_message(kind, msg, o):
-    """What a faulty robot broadcasts instead of ``msg`` (-1: nothing)."""
-    if msg < 0 or kind == HONEST or kind == STUCK0 or kind == STUCK1:
-        return msg
-    if kind == SILENT:
-        return -1
-    if kind == LIAR:
-        return 1 - o
-    return 0 if kind == FIXED0 else 1
-
-
 @kernel
 def _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp, rp, ws, bs,
          tbl, body, rad, q, pend_val, pend_n, sw, sr, ss, sdue, obs_in, scratch, lc, ls, ext):
@@ -237,10 +223,8 @@ def _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp
                 o = np.int64(1 if e > P[rk.P_THETA_E] else 0)
             else:
                 o = np.int64(obs_in[r])
-            if fault[r] == STUCK0:
-                o = np.int64(0)
-            elif fault[r] == STUCK1:
-                o = np.int64(1)
+            if fault[r] != rk.HONEST:
+                o = np.int64(rk.faulty_obs(fault[r], o))
         n_in = pend_n[cur, r]
         pend_n[cur, r] = 0
         if screen and n_in:
@@ -251,8 +235,8 @@ def _act(t, k, r0, R, P, dt, sensor_kind, log_samples, tile_m, k_tiles, grid, gp
                                               sw[0], sw[1], chg)
         if sensed and log_samples:
             _log_sample(t, r, r0, now, x[r], y[r], o, e, bs, ls)
-        if fault[r] != HONEST:
-            msg = _faulty_message(fault[r], msg, o)
+        if fault[r] != rk.HONEST:
+            msg = rk.faulty_message(fault[r], msg, o)
         sdue[r] = done
         vcmd[r] = v
         wcmd[r] = w
@@ -286,7 +270,7 @@ def _trace(k, r0, R, bs, body, trace):
 def _all_decided(r0, R, d_f, fault):
     """Every honest robot of the trial has decided."""
     for r in range(r0, r0 + R):
-        if d_f[r] == rk.UNDECIDED and fault[r] == HONEST:
+        if d_f[r] == rk.UNDECIDED and fault[r] == rk.HONEST:
             return False
     return True
 
@@ -295,7 +279,7 @@ def _all_decided(r0, R, d_f, fault):
 def _all_hold(r0, R, d_f, fault, want):
     """Every honest robot of the trial holds decision ``want``."""
     for r in range(r0, r0 + R):
-        if d_f[r] != want and fault[r] == HONEST:
+        if d_f[r] != want and fault[r] == rk.HONEST:
             return False
     return True
 

@@ -222,8 +222,10 @@ class InProcessTrial:
         dt = self.world_cfg.dt
         sim = self.sim
         sim.reset(seed)
-        robots = [Robot(i + 1, self.cfg, seed=seed, n_robots=n, link=self._link)
-                  for i in range(n)]
+        wc = self.world_cfg
+        robots = [Robot(i + 1, self.cfg, seed=seed, n_robots=n, link=self._link,
+                        fault=wc.fault if i < wc.faulty else 'honest') for i in range(n)]
+        honest = robots[wc.faulty:]       # the batch's stop rule: every honest robot decided
         n_steps = int(math.ceil(self.t_end / dt - 1e-9))
         cmds = np.zeros((n, 2))
         requests: list = []
@@ -264,7 +266,7 @@ class InProcessTrial:
                     [bot.state.d_f[0] for bot in robots],
                     [bot.state.decision_time[0] for bot in robots], b.x, b.y, b.heading],
                     axis=1))
-            if k >= n_steps or all(bot.state.d_f[0] != -1 for bot in robots):
+            if k >= n_steps or all(bot.state.d_f[0] != -1 for bot in honest):
                 break
             sim.step(cmds)
             k += 1

@@ -19,7 +19,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from swarm_robot.core.params import DT, N_ROBOTS, ParamSpec, Validated
+from swarm_robot.core.params import DT, FAULTS, N_ROBOTS, ParamSpec, Validated
 from swarm_robot.core.rng import (
     child_seed,
     MOTORS,
@@ -42,9 +42,6 @@ from swarm_sim.core.kinematics import (
     wrap_angle,
 )
 from swarm_sim.core.tof import read_tof, ToFParams
-
-# faulty robots (beyond the paper; the batch engine's codes are ``batch_kernel.STUCK0`` ...)
-FAULTS = ('stuck0', 'stuck1', 'silent', 'liar', 'fixed0', 'fixed1')
 
 
 @dataclass(frozen=True)
