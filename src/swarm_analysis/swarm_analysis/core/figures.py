@@ -162,6 +162,7 @@ def caption(trials: pd.DataFrame, extra: str = '') -> str:
     loss = _one(trials, 'loss')
     if loss and loss not in ('0', 'varies'):
         parts.append(f'loss {loss}')
+    parts += _beyond_paper(trials)
     t = _one(trials, 't_end')
     if t:
         parts.append(f'T_end = {t} s')
@@ -175,6 +176,30 @@ def caption(trials: pd.DataFrame, extra: str = '') -> str:
         parts.append(f'seed {s}')
     text = ', '.join(parts)
     return f'{text}. {extra}' if extra else text
+
+
+def _beyond_paper(trials: pd.DataFrame) -> list:
+    """Caption parts of the studies beyond the paper (docs/studies.md) that are not off."""
+    parts = []
+    b = _one(trials, 'burst_s')
+    if b and b != '0':
+        parts.append(f'loss in bursts of {b} s')
+    rng = _one(trials, 'range_m')
+    if rng and rng not in ('inf', 'varies'):
+        parts.append(f'radio range {rng} m')
+    a = _one(trials, 'arena_m', '{:.3g}')
+    if a and a != '1':
+        parts.append('arena grows with the swarm' if a == 'varies' else f'arena {a} m')
+    k = _one(trials, 'n_faulty')
+    if k and k != '0':
+        parts.append(f'fault {_one(trials, "fault")}')
+    z = _one(trials, 'screen_z')
+    if z and z != '0':
+        parts.append(f'screen z = {z}')
+    fa = _one(trials, 'fill_after')
+    if fa and fa != 'nan':
+        parts.append(f'f -> {fa} at {_one(trials, "t_change_s")} s')
+    return parts
 
 
 def _caption_at(fig, y: float, text: str) -> None:
