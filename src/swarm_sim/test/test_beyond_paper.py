@@ -2,6 +2,7 @@
 a changing surface and the tracking mode. Each mechanism on a small case known by hand."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -20,16 +21,6 @@ def _cfg(strategy='none', theta_o=85, screen_z=0.0, track_tau_s=0.0):
         c, strategy=dataclasses.replace(c.strategy, strategy=strategy),
         decision=dataclasses.replace(c.decision, theta_o=theta_o, track_tau_s=track_tau_s),
         receive=dataclasses.replace(c.receive, screen_z=screen_z))
-
-
-def _norm(x):
-    if isinstance(x, dict):
-        return {k: _norm(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_norm(v) for v in x]
-    if isinstance(x, float) and x != x:
-        return 'nan'
-    return x
 
 
 # lossy radio ---------------------------------------------------------------------------------
@@ -53,7 +44,7 @@ def test_a_radio_that_loses_nothing_changes_nothing():
     lossy = run_batch(_cfg('positive'), seed=5, trials=12, t_end=600.0,
                       radio=RadioParams(drop_prob=1e-12)).records
     assert all(r['msgs_lost'] == 0 for r in lossy)
-    assert _norm(ideal) == _norm(lossy)
+    assert json.dumps(ideal) == json.dumps(lossy)      # NaN written as NaN on both sides
 
 
 def test_without_loss_every_robot_holds_the_swarms_pooled_evidence():
