@@ -122,6 +122,28 @@ def test_sweep_settings():
         ex.sweep_settings('speed', [1], base)
 
 
+def test_study_settings_reach_the_engine():
+    # the options of docs/studies.md: arena side 1 m x sqrt(N / 5), bursts whose stationary
+    # bad share is the mean loss L (pi_bad = bad / (good + bad) = L), the robot parameters
+    for n, side in ((5, 1.0), (20, 2.0), (45, 3.0)):
+        w = ex.Setting(robots=n, density=True).world_config()
+        assert w.arena.size_m == pytest.approx(side) and w.arena.tiles_per_side == 5
+    r = ex.Setting(loss=0.2, burst_s=8.0).radio_params()
+    assert r.drop_prob == 0.0 and r.ge_loss_bad == 1.0 and r.ge_mean_bad_s == 8.0
+    assert r.ge_mean_bad_s / (r.ge_mean_bad_s + r.ge_mean_good_s) == pytest.approx(0.2)
+    assert ex.Setting(loss=0.0, burst_s=8.0).radio_params().ideal
+    assert ex.Setting(range_m=0.5).radio_params().range_m == 0.5
+    s = ex.Setting(faulty=2, fault='liar', screen_z=3.0, track_tau_s=60.0, fill_after=0.6)
+    w = s.world_config()
+    assert (w.faulty, w.fault, w.fill_after, w.t_change_s) == (2, 'liar', 0.6, 600.0)
+    c = s.robot_config()
+    assert c.receive.screen_z == 3.0 and c.decision.track_tau_s == 60.0
+    with pytest.raises(ValueError, match='faulty=6 is out of range'):
+        ex.Setting(faulty=6)
+    fl = ex.sweep_settings('faulty', [0, 2], ex.Setting(fault='fixed1'), ['none'])
+    assert [(s.faulty, s.fault) for s in fl] == [(0, 'fixed1'), (2, 'fixed1')]
+
+
 # pattern difficulty ----------------------------------------------------------------------------
 
 
