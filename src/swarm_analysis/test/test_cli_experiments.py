@@ -87,6 +87,24 @@ def test_sweep(capsys, param, values, labels):
     assert 'none' in soft['change_vs']
 
 
+def test_study_sweeps_take_their_options(capsys):
+    # docs/studies.md: the options land in the setting and in the records (2 fixed-1 robots
+    # of 5 at f = 0.48: every honest robot decides 1, the wrong answer, in each of the 1000
+    # trials of the study)
+    doc = _json(capsys, ['sweep', 'faulty', '--values', '0', '2', '--fault', 'fixed1',
+                         '--strategies', 'none', '--json', *TINY[:2], '--t-end', '600',
+                         '--no-progress', '--workers', '2'])
+    assert list(doc['results']) == ['none@faulty=0', 'none@faulty=2']
+    assert doc['setting']['fault'] == 'fixed1'
+    assert doc['results']['none@faulty=2']['correct_fraction'] == 0.0
+    doc = _json(capsys, ['sweep', 'track', '--values', '0', '30', '--fill', '0.4',
+                         '--fill-after', '0.6', '--t-change', '50', '--burst-s', '5', '--loss',
+                         '0.1', '--strategies', 'none', '--json', *TINY])
+    assert doc['setting']['fill_after'] == 0.6 and doc['setting']['burst_s'] == 5.0
+    assert main(['sweep', 'loss', '--burst-s', '-1', *TINY]) == 2
+    assert '--burst-s -1.0 is out of range' in capsys.readouterr().err
+
+
 def test_errors_exit_2(capsys):
     assert main(['run', '--trials', '0']) == 2
     assert 'out of range' in capsys.readouterr().err
