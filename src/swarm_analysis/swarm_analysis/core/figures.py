@@ -152,7 +152,7 @@ def caption(trials: pd.DataFrame, extra: str = '') -> str:
     if f and f != 'varies':
         parts.append(f'f = {f}')
     r = _one(trials, 'robots') or _one(trials, 'n_robots')
-    if r:
+    if r and r != 'varies':
         parts.append(f'{r} robots')
     if 'strategy' in trials.columns and 'eta' in trials.columns and \
             (trials['strategy'] == 'soft').any():
