@@ -32,6 +32,10 @@ SIM_NODE_SPECS: dict[str, ParamSpec] = {
                                     "authors' drawn energies (gamma) or the accelerometer "
                                     'model fitted to the real robots'),
     'dt': _W['dt']._replace(default=_WD.dt),
+    'fill_after': ParamSpec('float', -1.0, 1.0, default=-1.0, description='beyond the paper: '
+                            'the surface changes to this fill ratio at t_change_s (-1 = a '
+                            'fixed surface; docs/studies.md)'),
+    't_change_s': _W['t_change_s']._replace(default=_WD.t_change_s),
     'rtf': ParamSpec('float', 0.01, 10000.0, default=20.0, description='target real-time '
                      'factor when free-running (sim s per wall s)'),
     'lockstep': ParamSpec('bool', default=False, description='step only when every robot has '

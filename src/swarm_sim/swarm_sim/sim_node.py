@@ -50,7 +50,9 @@ Parameters (read-only):
         engine's; fill (double, [0, 1], default 0.48); world_file (string, default ''): a
         world.txt pattern instead of a random one; sensor (string, 'ideal' | 'gamma' |
         'accelerometer', default 'ideal'): the sensor model of the windows
-        (swarm_sim.core.sensors); dt (double, default 0.05): physics step, s; rtf (double,
+        (swarm_sim.core.sensors); dt (double, default 0.05): physics step, s; fill_after
+        (double, [-1, 1], default -1 = fixed) and t_change_s (double, default 600): the
+        surface changes at t_change_s (docs/studies.md; /arena is published again); rtf (double,
         default 20.0): target real-time factor; lockstep (bool, default false); tof_period_s
         (double, default 0.05; every step in lock-step); pose_period_s (double, default 0.1);
         wait_for_robots_s (double, default 20.0): wall s to wait, before the first step, until
@@ -126,8 +128,11 @@ class SimNode(Node):
         if g('world_file') is not None and not os.path.isfile(g('world_file')):
             raise ValueError(f"world_file={g('world_file')!r} is not allowed: no such file")
         self.n = int(g('n_robots'))
+        fill_after = float(g('fill_after'))
         cfg = WorldConfig(n_robots=self.n, fill=float(g('fill')), sensor=g('sensor'),
-                          pattern_file=g('world_file'), dt=float(g('dt')))
+                          pattern_file=g('world_file'), dt=float(g('dt')),
+                          fill_after=None if fill_after < 0 else fill_after,
+                          t_change_s=float(g('t_change_s')))
         self.sim = LiveSim(cfg, accel_model=None, tof_period_s=g('tof_period_s'),
                            pose_period_s=g('pose_period_s'))
         self.seed = int(g('seed'))
@@ -374,7 +379,11 @@ class SimNode(Node):
         self.clock_pub.publish(ClockMsg(clock=to_time(self.sim.time)))
 
     def _do_step(self):
+        w = self.sim.world
+        before = w.pattern
         out = self.sim.step(self.cmd)
+        if w.pattern is not before:       # the surface changed (fill_after): tell the viewers
+            self._publish_arena()
         self.steps += 1
         self._publish_step(out.time, out.tof_due or self.lockstep, out.poses_due)
 

@@ -30,16 +30,27 @@ FAST = dict(tau_ms=600.0, pause_ms=300.0, window_s=0.3, theta_o=12)
 SEED, N = 6, 2
 
 
-def test_sim_and_robot_nodes_in_lockstep_are_the_batch_twin():
+# beyond the paper (docs/studies.md): robot 1 silent, the honest robot tracking, the surface
+# changing from nothing to everything vibrating at 20 s (sim_node's fill_after, t_change_s)
+BEYOND = dict(world=dict(fill=0.0, fill_after=1.0, t_change_s=20.0, faulty=1, fault='silent'),
+              robot=dict(track_tau_s=10.0))
+
+
+@pytest.mark.parametrize('beyond', [False, True], ids=['paper', 'beyond_paper'])
+def test_sim_and_robot_nodes_in_lockstep_are_the_batch_twin(beyond):
     base = preset('paper')
+    extra = BEYOND['robot'] if beyond else {}
     cfg = dataclasses.replace(
         base, walk=dataclasses.replace(base.walk, tau_ms=FAST['tau_ms'],
                                        pause_ms=FAST['pause_ms']),
-        decision=dataclasses.replace(base.decision, theta_o=FAST['theta_o']),
+        decision=dataclasses.replace(base.decision, theta_o=FAST['theta_o'], **extra),
         sensing=dataclasses.replace(base.sensing, window_s=FAST['window_s']),
         strategy=dataclasses.replace(base.strategy, strategy='none'))
-    twin = run_batch(cfg, SEED, [0], WorldConfig(n_robots=N, fill=0.48), t_end=120.0).records[0]
-    assert twin['n_decided'] == N, 'the test needs decisions to compare'
+    world = {'fill': 0.48, **(BEYOND['world'] if beyond else {})}
+    twin = run_batch(cfg, SEED, [0], WorldConfig(n_robots=N, **world), t_end=120.0).records[0]
+    assert twin['n_decided'] == N - twin['n_faulty'], 'the test needs decisions to compare'
+    if beyond:
+        assert twin['all_decided'] and twin['t_stop'] > 20.0, 'the change must be followed'
     t_stop = twin['t_stop']
 
     ctx = Context()
@@ -57,14 +68,19 @@ def test_sim_and_robot_nodes_in_lockstep_are_the_batch_twin():
             over = [Parameter('robot_id', value=i), Parameter('n_robots', value=N),
                     Parameter('seed', value=SEED), Parameter('lockstep', value=True),
                     Parameter('strategy', value='none')]
-            over += [Parameter(k, value=v) for k, v in FAST.items()]
+            over += [Parameter(k, value=v) for k, v in {**FAST, **extra}.items()]
+            if beyond and i == 1:
+                over.append(Parameter('fault', value=BEYOND['world']['fault']))
             robots.append(RobotNode(context=ctx, namespace=f'/robot_{i}',
                                     parameter_overrides=over))
         nodes += robots
-        sim = SimNode(context=ctx, parameter_overrides=[
+        sim_over = [
             Parameter('n_robots', value=N), Parameter('seed', value=SEED),
             Parameter('lockstep', value=True), Parameter('t_stop', value=float(t_stop)),
-            Parameter('wait_for_robots_s', value=60.0)])
+            Parameter('wait_for_robots_s', value=60.0), Parameter('fill', value=world['fill'])]
+        if beyond:
+            sim_over += [Parameter(k, value=float(world[k])) for k in ('fill_after', 't_change_s')]
+        sim = SimNode(context=ctx, parameter_overrides=sim_over)
         nodes.append(sim)
         ex = SingleThreadedExecutor(context=ctx)
         for n in nodes:

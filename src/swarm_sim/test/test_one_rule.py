@@ -88,6 +88,18 @@ def test_the_sender_screen_and_the_tracking_mode_are_equal_too(strategy):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize('sensor', ['ideal', 'gamma'])
+def test_a_changing_surface_with_tracking_is_equal_too(sensor):
+    # beyond the paper: the World swaps in the batch's surface after the change at 60 s
+    cfg = _cfg('paper', 'none', theta_o=20, track_tau_s=20.0)
+    world = WorldConfig(sensor=sensor, fill=0.2, fill_after=0.8, t_change_s=60.0)
+    rec = run_batch(cfg, 2, [0], world, RadioParams(), t_end=200.0, trace=True).records[0]
+    live = InProcessTrial(cfg, world, RadioParams(), t_end=200.0).run(2)
+    assert rec['trace'].shape[0] > 60.0 / world.dt + 1          # it ran past the change
+    assert _same(rec['trace'], live['trace']), _first_difference(rec['trace'], live['trace'])
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize('fault', ['stuck1', 'silent', 'liar', 'fixed0'])
 def test_faulty_robots_are_equal_too(fault):
     # beyond the paper: robots 0 and 1 of 5 faulty (Robot(fault=...) as robot_node's

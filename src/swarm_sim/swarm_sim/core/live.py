@@ -34,6 +34,7 @@ import math
 import numpy as np
 
 from swarm_robot.core import rng
+from swarm_robot.core.metrics import correct_decision
 from swarm_robot.core.params import SensingParams
 from swarm_robot.core.rng import child_seed, Streams
 from swarm_robot.core.robot import LinkParams, Robot
@@ -225,7 +226,10 @@ class InProcessTrial:
         wc = self.world_cfg
         robots = [Robot(i + 1, self.cfg, seed=seed, n_robots=n, link=self._link,
                         fault=wc.fault if i < wc.faulty else 'honest') for i in range(n)]
-        honest = robots[wc.faulty:]       # the batch's stop rule: every honest robot decided
+        honest = robots[wc.faulty:]       # the batch's stop rule: every honest robot decided,
+        want = None                       # or on a changing surface holds the new answer
+        if wc.fill_after is not None:
+            want = int(correct_decision(sim.world.pattern_after.mean()))
         n_steps = int(math.ceil(self.t_end / dt - 1e-9))
         cmds = np.zeros((n, 2))
         requests: list = []
@@ -266,7 +270,12 @@ class InProcessTrial:
                     [bot.state.d_f[0] for bot in robots],
                     [bot.state.decision_time[0] for bot in robots], b.x, b.y, b.heading],
                     axis=1))
-            if k >= n_steps or all(bot.state.d_f[0] != -1 for bot in honest):
+            if want is None:
+                stop = all(bot.state.d_f[0] != -1 for bot in honest)
+            else:
+                stop = now >= wc.t_change_s - 1e-9 and all(bot.state.d_f[0] == want
+                                                             for bot in honest)
+            if k >= n_steps or stop:
                 break
             sim.step(cmds)
             k += 1

@@ -207,6 +207,7 @@ class World:
         self.sensor = sensor_models.make_sensor(config.sensor, **kwargs)
         self.bodies: Bodies | None = None
         self.pattern: np.ndarray | None = None
+        self.pattern_after: np.ndarray | None = None   # a changing surface's (fill_after)
         self.time = 0.0
         self.seed: int | None = None
         self.trial = 0
@@ -226,7 +227,15 @@ class World:
                             if cfg.tof.noise_sd_mm > 0 else None)
         self.time = 0.0
         self._blocked = np.zeros(cfg.n_robots, dtype=bool)
+        self.pattern_after = (None if cfg.fill_after is None else
+                              pattern_after(seed, trial, cfg, setup.pattern))
+        self._change_surface()
         return self.observe()
+
+    def _change_surface(self) -> None:
+        """From ``t_change_s`` on the surface is ``pattern_after`` (as in the batch engine)."""
+        if self.pattern_after is not None and self.time >= self.config.t_change_s - 1e-9:
+            self.pattern = self.pattern_after
 
     def _require(self):
         if self.bodies is None:
@@ -247,6 +256,7 @@ class World:
         self.pairs.update(b.x, b.y)
         self._blocked = drive(b, cmd[:, 0], cmd[:, 1], dt, cfg.arena, cfg.body, self.pairs)
         self.time += dt
+        self._change_surface()
         return self.observe()
 
     def tof(self) -> np.ndarray:
