@@ -140,6 +140,8 @@ def test_study_settings_reach_the_engine():
     assert c.receive.screen_z == 3.0 and c.decision.track_tau_s == 60.0
     with pytest.raises(ValueError, match='faulty=6 is out of range'):
         ex.Setting(faulty=6)
+    with pytest.raises(ValueError, match='burst_s=-1 is out of range'):
+        ex.Setting(burst_s=-1)
     fl = ex.sweep_settings('faulty', [0, 2], ex.Setting(fault='fixed1'), ['none'])
     assert [(s.faulty, s.fault) for s in fl] == [(0, 'fixed1'), (2, 'fixed1')]
 

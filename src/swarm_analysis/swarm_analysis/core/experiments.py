@@ -140,6 +140,8 @@ class Setting:
                              f'{", ".join(sorted(SENSOR_MODELS))}')
         if not (0.0 <= self.loss <= 1.0):
             raise ValueError(f'loss={self.loss} is out of range: must be in [0, 1]')
+        if not self.burst_s >= 0.0:
+            raise ValueError(f'burst_s={self.burst_s} is out of range: must be >= 0')
         if self.morans_i is not None and not (-1.0 <= self.morans_i <= 1.0):
             raise ValueError(f'morans_i={self.morans_i} is out of range: must be in [-1, 1]')
         object.__setattr__(self, 'overrides', tuple(tuple(kv) for kv in dict(
