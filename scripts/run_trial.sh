@@ -13,8 +13,9 @@
 # to over a pty, or real robots at --port; the arena is then DIR/world.txt), waits for the
 # monitor's result, stops every process (SIGINT, then SIGTERM, then SIGKILL, each by its
 # process id), prints the result JSON and leaves DIR/result.json, DIR/params.yaml, DIR/pids.txt
-# (node name and process id, one a line) and DIR/logs/<node>.log. If a node dies, the rest are
-# stopped and the script exits non-zero naming the node and its last log lines. Every trial
+# (node name and process id, one a line), DIR/domain.txt and DIR/logs/<node>.log. If a node
+# dies, the rest are stopped and the script exits non-zero naming the node and its last log
+# lines (a robot or the recorder: the trial goes on without it, and still ends with a result). Every trial
 # runs the dashboard node (markers on /viz/arena and /viz/robots, so the bag holds them); with
 # --dashboard it also serves the live page. While the trial runs, a status line (sim time, rtf,
 # robots decided; from trial_monitor's log) goes to stderr at most once a second.
@@ -58,7 +59,8 @@ usage: run_trial.sh --fill F --seed S --robots N --out DIR [--strategy none|posi
   --record-sensors  sim backend: also record /robot_<i>/tof/* (the sim makes them from the
                poses; they are most of the messages and cost the trial speed,
                docs/live-trial.md). The bridge backend always records its sensor streams.
-  --domain     ROS_DOMAIN_ID (default: random in 1..101)
+  --domain     ROS_DOMAIN_ID (default: an exported ROS_DOMAIN_ID, else a random free one in
+               1..101); held for the trial's life (a lock under /tmp/swarm-inspect-domains)
   --timeout    wall-clock limit of the whole trial, whole s (default 1800)
   --camera     the sim renders the overhead camera and camera_node tracks the robots in it
                (/tracker/poses, /robot_<i>/pose_tracked); sim backend only, keep --rtf low
@@ -85,7 +87,29 @@ ASSIGN=$(python -m swarm_analysis.launch_params trial "$@") || exit 2
 eval "$ASSIGN"
 if [ -n "$HELP" ]; then usage; exit 0; fi
 
-export ROS_DOMAIN_ID="${DOMAIN:-$(( 1 + RANDOM % 101 ))}"
+# the trial's domain: --domain, else an exported ROS_DOMAIN_ID, else a free one in 1..101; each
+# is held for the trial's life by a lock (fd 9, inherited by every node: a domain stays taken
+# while any of them lives), so no two trials on this machine share one
+LOCK_DIR="${SWARM_DOMAIN_LOCK_DIR:-/tmp/swarm-inspect-domains}"
+(umask 0; mkdir -p "$LOCK_DIR") 2>/dev/null || die "cannot create the domain lock folder $LOCK_DIR"
+take_domain() {  # take_domain ID: lock it (fd 9) or fail at once
+  (umask 0; : >> "$LOCK_DIR/$1.lock") 2>/dev/null && exec 9>> "$LOCK_DIR/$1.lock" && flock -n 9
+}
+WANT=${DOMAIN:-${ROS_DOMAIN_ID:-}}
+if [ -n "$WANT" ]; then
+  [[ "$WANT" =~ ^[0-9]+$ ]] && [ "$WANT" -le 101 ] || die "ROS_DOMAIN_ID=$WANT is out of range: must be an integer in [0, 101]"
+  take_domain "$WANT" || die "ROS_DOMAIN_ID $WANT is taken by another trial on this machine (lock $LOCK_DIR/$WANT.lock); give another or none"
+  export ROS_DOMAIN_ID=$WANT
+else
+  ROS_DOMAIN_ID=""
+  for _ in $(seq 1 300); do
+    d=$(( 1 + RANDOM % 101 ))
+    if take_domain "$d"; then ROS_DOMAIN_ID=$d; break; fi
+  done
+  [ -n "$ROS_DOMAIN_ID" ] || die "no free ROS_DOMAIN_ID in 1..101 (locks in $LOCK_DIR)"
+  export ROS_DOMAIN_ID
+fi
+echo "domain $ROS_DOMAIN_ID" > "$OUT/domain.txt"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export SWARM_DIE_WITH_PARENT=1   # nodes exit if this script dies without stopping them
 export PYTHONUNBUFFERED=1
@@ -141,10 +165,13 @@ stop_all() {
   for name in "${ORDER[@]}"; do kill -KILL "${PID[$name]}" 2>/dev/null; done
   for name in "${ORDER[@]}"; do wait "${PID[$name]}" 2>/dev/null; done
 }
+mono_cs() {  # a monotonic clock, centiseconds (the wall clock may be stepped while a trial runs)
+  local up; read -r up _ < /proc/uptime; echo $(( 10#${up/./} ))
+}
 wait_gone() {  # wait_gone SECONDS names...
   local limit=$1; shift
-  local end=$(( $(date +%s%N) + limit * 1000000000 )) name alive
-  while [ "$(date +%s%N)" -lt "$end" ]; do
+  local end=$(( $(mono_cs) + limit * 100 )) name alive
+  while [ "$(mono_cs)" -lt "$end" ]; do
     alive=0
     for name in "$@"; do [ -n "${PID[$name]:-}" ] && kill -0 "${PID[$name]}" 2>/dev/null && alive=1; done
     [ "$alive" = 0 ] && return 0
@@ -191,7 +218,7 @@ else
     -p "time_scale:=$RTF" -p "world_file:=$WORLD_FILE" -p "raw_readers:=$RAW_READERS"
 fi
 
-deadline=$(( $(date +%s) + TIMEOUT ))
+deadline=$(( $(mono_cs) + TIMEOUT * 100 ))
 died=()
 status_at=0 status_shown=""
 show_status() {  # trial_monitor's latest status line, at most once a second, on stderr
@@ -213,10 +240,14 @@ while :; do
       died+=("$name")
       echo "run_trial: node '$name' died during the trial" >&2
       tail_log "$name"
-      case "$name" in robot_*) ;; *) echo "run_trial: stopping the trial" >&2; exit 1 ;; esac
+      case "$name" in
+        robot_*) ;;  # the monitor reports it lost; the trial goes on for the others
+        recorder) echo "run_trial: the trial goes on without its bag (the result does not depend on it)" >&2 ;;
+        *) echo "run_trial: stopping the trial" >&2; exit 1 ;;
+      esac
     fi
   done
-  if [ "$(date +%s)" -ge "$deadline" ]; then
+  if [ "$(mono_cs)" -ge "$deadline" ]; then
     echo "run_trial: the trial did not end within --timeout $TIMEOUT s" >&2; exit 1
   fi
   sleep 0.2
@@ -228,8 +259,15 @@ stop_all; trap - EXIT
 if [ -f "$OUT/result.json" ]; then cat "$OUT/result.json"; else
   echo "run_trial: trial_monitor wrote no result (exit $monitor_rc)" >&2; tail_log trial_monitor; exit 1
 fi
+if [[ " ${died[*]} " =~ " recorder " ]] && [ -d "$OUT/bag" ]; then
+  # the recorder completes its bag on disk every second; reindex rebuilds metadata.yaml from
+  # what it wrote before it died
+  ros2 bag reindex "$OUT/bag" > "$OUT/logs/reindex.log" 2>&1 \
+    && echo "run_trial: recorder_died: $OUT/bag reindexed (messages up to its last flush)" >&2 \
+    || echo "run_trial: recorder_died: $OUT/bag could not be reindexed (see $OUT/logs/reindex.log)" >&2
+fi
 if [ ${#died[@]} -gt 0 ]; then
-  echo "run_trial: the trial ended without ${died[*]} (see $OUT/logs/): result marks them lost" >&2
+  echo "run_trial: the trial ended without ${died[*]} (see $OUT/logs/): a robot that died is lost in the result" >&2
   exit 1
 fi
 if [ "$monitor_rc" -ne 0 ]; then echo "run_trial: trial_monitor exited $monitor_rc" >&2; tail_log trial_monitor; exit 1; fi

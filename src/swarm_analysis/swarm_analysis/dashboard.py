@@ -16,7 +16,8 @@ Subscriptions:
     /robot_<i>/state (swarm_msgs/RobotState, reliable), i = 1..n_robots: belief, decision.
     /swarm/broadcast (swarm_msgs/Opinion, best-effort): the messages as they are sent.
     /trial/result (swarm_msgs/TrialResult, transient-local): the end of the trial.
-    /clock (through use_sim_time): the trial clock.
+    /clock (through use_sim_time): the trial clock, only forward and in steps the sim can
+        make (swarm_robot.core.guard.ClockGuard).
 Publications:
     /viz/arena (visualization_msgs/MarkerArray, transient-local): the tiles (a CUBE_LIST,
         vibrating ones orange) and the border, frame ``frame_id``; again whenever /arena does.
@@ -55,7 +56,8 @@ from swarm_analysis.core import dashboard as dash
 from swarm_analysis.core.dashboard_server import DashboardServer
 from swarm_msgs.msg import Arena, Opinion, RobotState, TrialResult
 from swarm_robot import qos
-from swarm_robot.node_utils import plain, run_node, spin
+from swarm_robot.core.guard import ClockGuard
+from swarm_robot.node_utils import guard_clock, plain, run_node, spin
 
 
 class Dashboard(Node):
@@ -65,6 +67,10 @@ class Dashboard(Node):
         if not any(p.name == 'use_sim_time' for p in kwargs['parameter_overrides']):
             kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=True))
         super().__init__('dashboard', **kwargs)
+        if self.get_parameter('use_sim_time').value:
+            # the trial's clock only forward, in steps its sim can make (core.guard)
+            guard_clock(self, ClockGuard(), lambda reason, t: self.get_logger().warning(
+                f'rejected ({reason}): /clock t={t:.3f} s', throttle_duration_sec=5.0))
         P = ParameterType
         for name, default, desc, ptype, lo, hi in (
                 ('n_robots', 5, 'robots 1..n_robots', P.PARAMETER_INTEGER, 1, 100),

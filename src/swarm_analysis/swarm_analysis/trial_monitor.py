@@ -6,6 +6,15 @@ wall time (``stalled``). A robot whose state stops arriving for ``lost_timeout_s
 while the clock runs is reported as lost; it counts as undecided. Decision time and accuracy
 come from ``swarm_robot.core.metrics.trial_metrics``, the function the batch engine uses.
 
+Every input is checked (``swarm_robot.core.guard``): a state is taken only while its topic's
+publishers are all the robot's own node (robot_node in /robot_<id>; a state that arrives
+while another publisher is on the topic cannot be told from a forged one), and only if it can
+be true (``state_problem``: beliefs in [0, 1], a decision with its time, stamps and counters
+that do not go back, a stamp not ahead of the clock); /clock only forward and in steps the sim
+can make (``ClockGuard``). Rejections are counted by reason (result.json ``rejected``) and
+logged, throttled; once a wall second the publishers of /clock, /arena, /trial/result and the
+states are looked at, and one that is not the trial's is named (result.json ``intruders``).
+
 Subscriptions:
     /robot_<id>/state (swarm_msgs/RobotState, reliable): one per id in ``robot_ids``.
     /arena (swarm_msgs/Arena, transient-local): the true fill ratio f* and the seed.
@@ -51,8 +60,9 @@ from rclpy.parameter import Parameter
 from swarm_analysis.node_params import MONITOR_SPECS
 from swarm_msgs.msg import Arena, RobotState, TrialResult
 from swarm_robot import qos
+from swarm_robot.core.guard import ClockGuard, MONOTONE_STATE_FIELDS, Rejections, state_problem
 from swarm_robot.core.metrics import trial_metrics
-from swarm_robot.node_utils import declare, run_node, spin
+from swarm_robot.node_utils import declare, guard_clock, IntruderWatch, RejectLog, run_node, spin
 
 LOST_SIM_S = 3.0  # sim s the clock must have run since a silent robot's last state
 
@@ -61,6 +71,14 @@ EXIT_OK, EXIT_LOST, EXIT_STALLED = 0, 1, 3
 
 def _stamp_s(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _state_fields(msg: RobotState) -> dict:
+    """The fields of a RobotState that ``state_problem`` judges."""
+    out = {k: getattr(msg, k) for k in ('alpha', 'beta', 'belief', 'decision', 'decision_time',
+                                        'belief_at_decision') + MONOTONE_STATE_FIELDS}
+    out['stamp'] = _stamp_s(msg.header.stamp)
+    return out
 
 
 def _trial_robot_params(path: str) -> tuple[str, float, str]:
@@ -112,7 +130,8 @@ class TrialMonitor(Node):
         self.arena_seed = 0
         self.result: TrialResult | None = None
         self.exit_code = EXIT_OK
-        self.malformed = 0
+        self.rejections = Rejections()
+        self._reject_log = RejectLog(self)
         self._start_wall = time.monotonic()
         self._last_clock = (-1.0, time.monotonic())
         self._clock_start = None  # (sim, wall) when /clock was first seen running
@@ -123,6 +142,14 @@ class TrialMonitor(Node):
         for rid in self.robot_ids:
             self.create_subscription(RobotState, f'/robot_{rid}/state',
                                      lambda msg, rid=rid: self._on_state(rid, msg), qos.STATE)
+        if self.get_parameter('use_sim_time').value:
+            guard_clock(self, ClockGuard(), lambda reason, t: self._reject(
+                reason, f'/clock t={t:.3f} s (the clock is at {self.sim_now():.3f} s)'))
+        sources = ('sim_node', 'radio_bridge')
+        self.watch = IntruderWatch(self, {
+            '/clock': sources, '/arena': sources, '/trial/result': ('trial_monitor',),
+            **{f'/robot_{rid}/state': self._own_robot(rid) for rid in self.robot_ids}},
+            on_intruder=self._on_intruder)
         # a wall-clock timer: it must run when sim time stops, too
         from rclpy.clock import Clock, ClockType
         self.create_timer(0.05, self._check, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -133,13 +160,32 @@ class TrialMonitor(Node):
         self.fill = float(msg.fill)
         self.arena_seed = int(msg.seed)
 
+    @staticmethod
+    def _own_robot(rid: int):
+        return lambda name, ns: name == 'robot_node' and ns == f'/robot_{rid}'
+
+    def _reject(self, reason: str, what: str):
+        self.rejections.add(reason)
+        self._reject_log(reason, what)
+
+    def _on_intruder(self, topic: str, who: str):
+        self.get_logger().error(f'publisher {who} on {topic} is not a node of this trial')
+
     def _on_state(self, rid: int, msg: RobotState):
+        topic = f'/robot_{rid}/state'
         if msg.robot_id != rid:
-            self.malformed += 1
-            self.get_logger().warning(
-                f'/robot_{rid}/state carries robot_id={msg.robot_id}: ignored')
-            return
+            return self._reject('state_robot_id', f'{topic} carries robot_id={msg.robot_id}')
+        foreign = self.watch.foreign(topic)
+        if foreign:
+            return self._reject('state_foreign_publisher', f'a state on {topic} while '
+                                f'{foreign[0].node_namespace}/{foreign[0].node_name} '
+                                'publishes there too')
         before = self.states.get(rid)
+        problem = state_problem(_state_fields(msg), None if before is None
+                                else _state_fields(before), self.sim_now())
+        if problem is not None:
+            return self._reject(problem, f'a state of robot {rid} stamped '
+                                f'{_stamp_s(msg.header.stamp):.3f} s')
         self.states[rid] = msg
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         self.beliefs.setdefault(rid, []).append((stamp, float(msg.belief)))
@@ -308,6 +354,8 @@ class TrialMonitor(Node):
                 'msgs_dropped': st.msgs_dropped if st else 0,
                 'msgs_duplicate': st.msgs_duplicate if st else 0,
                 'malformed_inputs': st.malformed_inputs if st else 0,
+                'rejected': dict(zip(st.rejected_reasons, (int(n) for n in st.rejected_counts)))
+                if st else {},
                 'samples_missed': st.samples_missed if st else 0,
                 'accel_chunks_lost': st.accel_chunks_lost if st else 0,
             })
@@ -319,7 +367,10 @@ class TrialMonitor(Node):
             'all_decided': res.all_decided, 'lost_robots': list(res.lost_robots),
             'n_robots': len(res.robot_ids), 'n_decided': self.metrics.get('n_decided'),
             'n_correct': self.metrics.get('n_correct'),
-            'robots': robots, 'wall_s': time.monotonic() - self._start_wall,
+            'robots': robots,
+            'rejected': dict(self.rejections.items()),
+            'intruders': {t: sorted(w) for t, w in sorted(self.watch.seen.items())},
+            'wall_s': time.monotonic() - self._start_wall,
             'rtf': self._rtf(now),
         }
 

@@ -1,4 +1,5 @@
-"""trial_monitor in-process: the warning when a robot starts losing sensor data."""
+"""trial_monitor in-process: the warning when a robot starts losing sensor data; states that
+cannot be true, or that come while a foreign node publishes on the topic, are rejected."""
 
 import pytest
 import rclpy
@@ -23,8 +24,9 @@ def monitor(tmp_path):
     rclpy.try_shutdown(context=ctx)
 
 
-def state(rid, chunks=0, missed=0):
-    return RobotState(robot_id=rid, accel_chunks_lost=chunks, samples_missed=missed)
+def state(rid, chunks=0, missed=0, **kw):
+    kw = {'alpha': 1.0, 'beta': 1.0, 'belief': 0.5, **kw}
+    return RobotState(robot_id=rid, accel_chunks_lost=chunks, samples_missed=missed, **kw)
 
 
 def test_a_robot_losing_sensor_data_is_named(monitor, capfd):
@@ -41,4 +43,37 @@ def test_a_robot_losing_sensor_data_is_named(monitor, capfd):
 
 def test_a_state_with_another_robots_id_is_counted_not_kept(monitor):
     monitor._on_state(1, state(2))
-    assert monitor.malformed == 1 and 1 not in monitor.states
+    assert monitor.rejections.by_reason == {'state_robot_id': 1} and 1 not in monitor.states
+
+
+def test_impossible_states_are_rejected_by_reason(monitor):
+    monitor._on_state(1, state(1, belief=2.0))
+    monitor._on_state(1, state(1, decision=1, decision_time=float('nan')))  # when?
+    monitor._on_state(1, state(1, own_observations=4))
+    monitor._on_state(1, state(1, own_observations=3))  # a counter went back
+    assert monitor.rejections.by_reason == {'state_values': 1, 'state_decision': 1,
+                                            'state_counters': 1}
+    assert monitor.states[1].own_observations == 4
+
+
+def test_states_are_rejected_while_a_foreign_node_publishes_on_the_topic(monitor):
+    import time
+
+    intruder = rclpy.create_node('intruder', context=monitor.context)
+    try:
+        pub = intruder.create_publisher(RobotState, '/robot_1/state', 10)
+        end = time.monotonic() + 30.0   # generous: graph discovery inside one process
+        while not monitor.watch.foreign('/robot_1/state') and time.monotonic() < end:
+            time.sleep(0.05)
+        monitor._on_state(1, state(1, decision=0, decision_time=0.0, belief_at_decision=0.9))
+        assert 1 not in monitor.states
+        assert monitor.rejections.by_reason == {'state_foreign_publisher': 1}
+        monitor.watch.check()
+        assert monitor.watch.seen == {'/robot_1/state': {'/intruder'}}
+        intruder.destroy_publisher(pub)
+        while monitor.watch.foreign('/robot_1/state') and time.monotonic() < end:
+            time.sleep(0.05)
+        monitor._on_state(1, state(1))
+        assert 1 in monitor.states
+    finally:
+        intruder.destroy_node()

@@ -21,6 +21,8 @@ uint32 msgs_received             # opinions received and integrated
 uint32 msgs_dropped              # opinions lost on receipt (radio drop model, full queue)
 uint32 msgs_duplicate            # opinions rejected as already seen (per-sender seq)
 uint32 malformed_inputs          # messages on any input topic that were rejected and logged
+string[] rejected_reasons        # why, by reason (swarm_robot.core.guard; docs/reliability.md)
+uint32[] rejected_counts         # how many for each of rejected_reasons (they sum to the above)
 uint32 samples_missed            # sample windows skipped: too few accelerometer samples arrived
 uint32 accel_chunks_lost         # accelerometer chunks missing (gaps in AccelChunk.seq)
 float64 last_energy              # E of the latest own vibration sample (RMS); NaN if none

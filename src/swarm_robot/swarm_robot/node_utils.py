@@ -105,6 +105,97 @@ def die_with_parent() -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
+class RejectLog:
+    """Warn about a rejected input at most once per ``period_s`` of wall time per reason (so
+    that one flood does not hide another reason), with the count so far."""
+
+    def __init__(self, node, period_s: float = 5.0):
+        self.node = node
+        self.period_s = float(period_s)
+        self._last: dict[str, float] = {}
+        self.counts: dict[str, int] = {}
+
+    def __call__(self, reason: str, what: str) -> None:
+        import time
+
+        self.counts[reason] = self.counts.get(reason, 0) + 1
+        now = time.monotonic()
+        if now - self._last.get(reason, -math.inf) >= self.period_s:
+            self._last[reason] = now
+            self.node.get_logger().warning(
+                f'rejected ({reason}, {self.counts[reason]} so far): {what}')
+
+
+def guard_clock(node, guard, on_reject) -> None:
+    """Put ``guard`` (a ``core.guard.ClockGuard``) in front of ``node``'s sim time: the
+    /clock subscription of rclpy's TimeSource is replaced by one that hands a time on only
+    when ``guard.accept`` takes it, and calls ``on_reject(reason, t)`` for one it does not.
+
+    rclpy has no hook for this: the TimeSource's own subscription (``_clock_sub``) is swapped
+    for ours, with its QoS (best-effort, depth 1), so that it also unsubscribes ours.
+    """
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock as ClockMsg
+
+    ts = node._time_source
+    if ts._clock_sub is None:
+        return
+
+    def on_clock(msg):
+        t = msg.clock.sec + msg.clock.nanosec * 1e-9
+        reason = guard.accept(t)
+        if reason is None:
+            ts.clock_callback(msg)
+        else:
+            on_reject(reason, t)
+
+    node.destroy_subscription(ts._clock_sub)
+    ts._clock_sub = node.create_subscription(
+        ClockMsg, '/clock', on_clock, QoSProfile(depth=1,
+                                                 reliability=ReliabilityPolicy.BEST_EFFORT))
+
+
+class IntruderWatch:
+    """Once a wall second, the publishers of some topics, against who may publish there.
+
+    ``allowed`` maps a topic to the node names that may publish on it (any namespace ``/``),
+    or to a predicate ``(node_name, namespace) -> bool``. A publisher not allowed is reported
+    once, by ``on_intruder(topic, 'namespace/node_name')``, and kept in ``seen`` (topic ->
+    set of names). DDS cannot tell which message a publisher sent, so this names intruders;
+    it does not filter their messages.
+    """
+
+    def __init__(self, node, allowed: dict, on_intruder, period_s: float = 1.0):
+        from rclpy.clock import Clock, ClockType
+
+        self.node = node
+        self.allowed = {t: (a if callable(a) else
+                            (lambda name, ns, a=tuple(a): name in a and ns == '/'))
+                        for t, a in allowed.items()}
+        self.on_intruder = on_intruder
+        self.seen: dict[str, set] = {}
+        self._gids: set = set()
+        self.timer = node.create_timer(period_s, self.check,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def foreign(self, topic: str) -> list:
+        """The publishers on ``topic`` that may not publish there (graph endpoint infos)."""
+        ok = self.allowed[topic]
+        return [e for e in self.node.get_publishers_info_by_topic(topic)
+                if not ok(e.node_name, e.node_namespace)]
+
+    def check(self) -> None:
+        for topic in self.allowed:
+            for e in self.foreign(topic):
+                gid = (topic, bytes(e.endpoint_gid))
+                if gid in self._gids:
+                    continue
+                self._gids.add(gid)
+                who = f"{e.node_namespace.rstrip('/')}/{e.node_name}"
+                self.seen.setdefault(topic, set()).add(who)
+                self.on_intruder(topic, who)
+
+
 
 def to_time(t: float):
     """The builtin_interfaces/Time of ``t`` seconds, rounded to the nanosecond (clamped at 0).

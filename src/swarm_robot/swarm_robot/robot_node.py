@@ -3,8 +3,14 @@
 Every control step (sim time) the robot runs its one compiled step (``Robot.step``: sense,
 observe, decide, broadcast, receive, walk; the batch engine's step) on its latest inputs and
 publishes the wheel command, its opinion after each own observation, and a request for the
-sample window of each pause it starts. Malformed input is logged (throttled), counted in
-RobotState.malformed_inputs and otherwise ignored: the node does not die of it.
+sample window of each pause it starts. Every input is checked against what can be true
+(``swarm_robot.core.guard`` and ``Robot``'s checks): a rejected one is logged (throttled),
+counted by reason in RobotState.rejected_reasons / rejected_counts (their total in
+malformed_inputs) and otherwise ignored: the node does not die of it. /clock is taken only
+forward and in steps the sim can make (``guard.ClockGuard``: one forged time far ahead is
+ignored). Once a wall second the node looks at who publishes on its input topics; a publisher
+that is not the trial's (the sim on /clock, sample, tof and /sim/step; robot_node of
+/robot_<j> on /swarm/broadcast) is named in the log and counted (reason foreign_publisher).
 
 Free-running, a step is taken on each /clock update a control period after the last. In
 lock-step (``lockstep:=true``) a step is taken when the sim's StepSync for it has come and
@@ -79,10 +85,18 @@ from swarm_msgs.msg import (
     StepSync,
 )
 from swarm_robot import qos
+from swarm_robot.core.guard import ClockGuard
 from swarm_robot.core.params import config_from_dict, config_to_dict, param_specs, preset
 from swarm_robot.core.robot import LinkParams, Robot, warm_up
 from swarm_robot.node_params import ROBOT_NODE_SPECS
-from swarm_robot.node_utils import declare, run_node, to_time
+from swarm_robot.node_utils import (
+    declare,
+    guard_clock,
+    IntruderWatch,
+    RejectLog,
+    run_node,
+    to_time,
+)
 
 TOF_TOPICS = ('tof/center', 'tof/left', 'tof/right')
 MAX_DT_S = 1.0  # longest control step taken at once, s (longer gaps: the sim stalled)
@@ -151,6 +165,18 @@ class RobotNode(Node):
                 post_callback=self._on_time_jump)
         else:
             self.timer = self.create_timer(self.period, self._tick)
+        self._reject_log = RejectLog(self)
+        if self.get_parameter('use_sim_time').value:
+            guard_clock(self, ClockGuard(), self._on_bad_clock)
+        sources = ('sim_node', 'radio_bridge')
+        own = f'/robot_{self.robot_id}/'
+        self.watch = IntruderWatch(self, {
+            '/clock': sources, '/sim/step': sources,
+            own + 'sample': sources, own + 'accel': sources,
+            **{own + t: sources for t in TOF_TOPICS},
+            '/swarm/broadcast': lambda name, ns: name == 'robot_node' and _robot_ns(ns, n)},
+            on_intruder=lambda topic, who: self._reject(
+                'foreign_publisher', f'publisher {who} on {topic}: not a node of this trial'))
         self.get_logger().info(
             f'robot {self.robot_id} of {n}: strategy={self.cfg.strategy.strategy} '
             f'eta={self.cfg.strategy.eta:g} preset={g("preset")} seed={g("seed")} '
@@ -161,33 +187,47 @@ class RobotNode(Node):
 
     # callbacks: convert, hand to the core, count what is rejected ------------------------
 
-    def _reject(self, what: str):
-        self.robot.counters.malformed_inputs += 1
-        self.get_logger().warning(f'rejected {what}', throttle_duration_sec=5.0)
+    def _reject(self, reason: str, what: str):
+        self.robot.counters.reject(reason)
+        self._log_rejected(reason, what)
+
+    def _log_rejected(self, reason: str, what: str):
+        self._reject_log(reason, what)
+
+    def _rejected_by_core(self, before: int, what: str):
+        """Log what the core rejected since its total was ``before``."""
+        c = self.robot.counters
+        if c.malformed_inputs != before:
+            self._log_rejected(c.last_reason, what)
+
+    def _on_bad_clock(self, reason: str, t: float):
+        self._reject(reason, f'/clock t={t:.3f} s (the clock is at {self.now_s():.3f} s)')
 
     def _on_accel(self, msg: AccelChunk):
         if msg.robot_id != self.robot_id:
-            return self._reject(f'accel chunk for robot {msg.robot_id}')
+            return self._reject('wrong_robot', f'accel chunk for robot {msg.robot_id}')
+        before = self.robot.counters.malformed_inputs
         t0 = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if not self.robot.on_accel(t0, msg.sample_rate_hz, msg.ax, msg.ay, msg.az, seq=msg.seq):
-            self.get_logger().warning('rejected a malformed or out-of-order accel chunk',
-                                      throttle_duration_sec=5.0)
+        self.robot.on_accel(t0, float(msg.sample_rate_hz), msg.ax, msg.ay, msg.az,
+                            seq=int(msg.seq), now=self.now_s())
+        self._rejected_by_core(before, f'accel chunk {msg.seq} stamped {t0:.3f} s')
 
     def _on_window(self, msg: SampleWindow):
         if msg.robot_id != self.robot_id:
-            return self._reject(f'sample window for robot {msg.robot_id}')
-        if not self.robot.on_window(int(msg.seq), msg.ax, msg.ay, msg.az, float(msg.energy)):
-            self.get_logger().warning(f'rejected sample window {msg.seq}',
-                                      throttle_duration_sec=5.0)
+            return self._reject('wrong_robot', f'sample window for robot {msg.robot_id}')
+        before = self.robot.counters.malformed_inputs
+        self.robot.on_window(int(msg.seq), msg.ax, msg.ay, msg.az, float(msg.energy),
+                             rate_hz=float(msg.sample_rate_hz))
+        self._rejected_by_core(before, f'sample window {msg.seq}')
         self._try_step()
 
     def _on_tof(self, index: int, msg: Range):
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         if self.lockstep:
             stamp = self._on_grid(stamp)
-        if not self.robot.on_tof(index, float(msg.range), float(msg.max_range), stamp):
-            self.get_logger().warning(f'rejected a malformed ToF range {msg.range}',
-                                      throttle_duration_sec=5.0)
+        before = self.robot.counters.malformed_inputs
+        self.robot.on_tof(index, float(msg.range), float(msg.max_range), stamp)
+        self._rejected_by_core(before, f'ToF range {msg.range}')
         self._try_step()
 
     def _on_opinion(self, msg: Opinion):
@@ -195,11 +235,10 @@ class RobotNode(Node):
         stamp = msg.stamp.sec + msg.stamp.nanosec * 1e-9
         if self.lockstep:
             stamp = self._on_grid(stamp)
-        self.robot.on_opinion(int(msg.sender_id), int(msg.seq), int(msg.value), stamp)
-        if self.robot.counters.malformed_inputs != before:
-            self.get_logger().warning(
-                f'rejected a malformed opinion (sender {msg.sender_id}, seq {msg.seq}, '
-                f'value {msg.value})', throttle_duration_sec=5.0)
+        self.robot.on_opinion(int(msg.sender_id), int(msg.seq), int(msg.value), stamp,
+                              kind=int(msg.kind), now=self.now_s())
+        self._rejected_by_core(before, f'opinion (sender {msg.sender_id}, seq {msg.seq}, '
+                               f'value {msg.value}, kind {msg.kind})')
         self._try_step()
 
     def _on_grid(self, t: float) -> float:
@@ -217,7 +256,8 @@ class RobotNode(Node):
     def _on_sync(self, msg: StepSync):
         now = self._on_grid(msg.stamp.sec + msg.stamp.nanosec * 1e-9)
         if self.robot.last_step is not None and now <= self.robot.last_step + 1e-9:
-            return self._reject(f'a StepSync for t={now} s, not after the last step')
+            return self._reject('step_order', f'a StepSync for t={now} s, not after the last '
+                                'step')
         self._sync = (now, {i + 1: int(q) for i, q in enumerate(msg.opinions_sent)})
         self._try_step()
 
@@ -311,6 +351,12 @@ class RobotNode(Node):
             setattr(msg, key, value)
         self.state_pub.publish(msg)
         self._last_state = now
+
+
+def _robot_ns(ns: str, n: int) -> bool:
+    """Whether ``ns`` is the namespace of a robot 1..n of the trial."""
+    head, _, num = ns.rpartition('_')
+    return head == '/robot' and num.isdigit() and 1 <= int(num) <= n
 
 
 def main(args=None):

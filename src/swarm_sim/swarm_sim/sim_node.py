@@ -12,6 +12,12 @@ however long it takes (a warning names the late robots every ``lockstep_timeout_
 be this node's dt. Before the first step it waits until every robot and listener is matched on
 its topics (up to ``wait_for_robots_s``, see there).
 
+Commands: a non-finite cmd_vel (or StepAck command) is rejected; one beyond the robots' limits
+(the bounds of speed_mps and turn_rate_rad_s, swarm_robot.core.params) is clamped to them;
+both are counted (``malformed`` in the last log line, by reason). The sim refuses to start
+(exit 2, one line) when /clock already has a publisher on its domain: another trial, or a
+stray process, would drive this trial's robots.
+
 Sensing: a robot that starts a sampling pause asks for its window (SampleRequest); the sim
 makes it at the robot's pose after the next physics step with the World's sensor model and the
 robot's own sensor stream (``LiveSim.window``: the batch engine's draws) and publishes it.
@@ -103,7 +109,9 @@ from sensor_msgs.msg import CameraInfo, Image, Range
 from swarm_msgs.msg import Arena, SampleRequest, SampleWindow, StepAck, StepSync
 from swarm_robot import qos
 from swarm_robot.core import rng
-from swarm_robot.node_utils import declare, run_node, to_time
+from swarm_robot.core.guard import Rejections
+from swarm_robot.core.params import param_specs
+from swarm_robot.node_utils import declare, RejectLog, run_node, to_time
 from swarm_sim.core.live import LiveSim
 from swarm_sim.core.world import WorldConfig
 from swarm_sim.node_params import camera_specs, SIM_NODE_SPECS
@@ -112,6 +120,10 @@ TOF_NAMES = ('center', 'left', 'right')
 TOF_FOV_RAD = math.radians(27.0)
 # seed stream of the camera's sensor noise (swarm_robot.core.rng's layout)
 CAMERA_STREAM = rng.CAMERA
+# a robot's command limits: the largest speed and turn rate its parameters allow
+MAX_V_MPS = float(param_specs()['speed_mps'].hi)
+MAX_OMEGA_RAD_S = float(param_specs()['turn_rate_rad_s'].hi)
+CLOCK_CHECK_S = 1.0   # wall s the sim looks for another /clock publisher before it starts
 
 
 class SimNode(Node):
@@ -156,12 +168,14 @@ class SimNode(Node):
         self.wanted = np.zeros(self.n, dtype=np.int64)   # windows each robot asked for (acks)
         self.asked = np.zeros(self.n, dtype=np.int64)    # highest window request received
         self._requests: list = []                        # (robot index, seq) to serve
-        self.malformed = 0
+        self.rejections = Rejections()
+        self._reject_log = RejectLog(self)
         self.late_steps = 0
         self.steps = 0
         self.windows = 0
         self._warned_wall = 0.0
 
+        self._refuse_other_clock()
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
         self.arena_pub = self.create_publisher(Arena, '/arena', qos.LATCHED)
         self.poses_pub = self.create_publisher(PoseArray, '/sim/poses', 10)
@@ -195,6 +209,44 @@ class SimNode(Node):
         self.get_logger().info(
             f'{self.n} robots, seed {self.seed}, f={self.sim.world.pattern.mean():.2f}, '
             f'dt={self.dt} s, ' + ('lock-step' if self.lockstep else f'rtf {self.rtf}'))
+
+    @property
+    def malformed(self) -> int:
+        return self.rejections.total
+
+    def _refuse_other_clock(self):
+        """ValueError (exit 2) if another node publishes /clock on this domain."""
+        end = time.monotonic() + CLOCK_CHECK_S
+        while True:
+            pubs = self.get_publishers_info_by_topic('/clock')
+            if pubs:
+                who = ', '.join(f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in pubs)
+                raise ValueError(
+                    f'/clock already has a publisher on ROS_DOMAIN_ID='
+                    f"{os.environ.get('ROS_DOMAIN_ID', '0')} ({who}): another trial or process "
+                    'uses this domain; give this trial a domain of its own')
+            if time.monotonic() >= end:
+                return
+            time.sleep(0.1)
+
+    def _command(self, k: int, v: float, om: float, what: str) -> tuple | None:
+        """Robot k's command as the sim drives it: None if it is not finite (rejected),
+        else clamped to the robots' limits (counted)."""
+        if not (math.isfinite(v) and math.isfinite(om)):
+            self._reject('cmd_not_finite', f'a non-finite {what} of robot {k + 1}: '
+                         f'v={v}, omega={om}')
+            return None
+        cv = min(max(v, -MAX_V_MPS), MAX_V_MPS)
+        co = min(max(om, -MAX_OMEGA_RAD_S), MAX_OMEGA_RAD_S)
+        if (cv, co) != (v, om):
+            self._reject('cmd_clamped', f'{what} of robot {k + 1} beyond the limits '
+                         f'(|v| <= {MAX_V_MPS:g} m/s, |omega| <= {MAX_OMEGA_RAD_S:g} rad/s): '
+                         f'v={v:g}, omega={om:g}, clamped')
+        return cv, co
+
+    def _reject(self, reason: str, what: str):
+        self.rejections.add(reason)
+        self._reject_log(reason, what)
 
     def _setup_camera(self):
         """Declare the camera parameters and build the camera (swarm_tracker, lazily)."""
@@ -257,22 +309,15 @@ class SimNode(Node):
         self.arena_pub.publish(msg)
 
     def _on_cmd(self, k: int, msg: Twist):
-        v, om = float(msg.linear.x), float(msg.angular.z)
-        if not (math.isfinite(v) and math.isfinite(om)):
-            self.malformed += 1
-            self.get_logger().warning(f'rejected a non-finite cmd_vel of robot {k + 1}',
-                                      throttle_duration_sec=5.0)
-            return
-        if not self.lockstep:
-            self.cmd[k] = (v, om)
+        cmd = self._command(k, float(msg.linear.x), float(msg.angular.z), 'cmd_vel')
+        if cmd is not None and not self.lockstep:
+            self.cmd[k] = cmd
 
     def _on_request(self, k: int, msg: SampleRequest):
         if msg.robot_id != k + 1 or msg.seq != self.asked[k] + 1:
-            self.malformed += 1
-            self.get_logger().warning(
-                f"rejected sample request {msg.seq} of robot {msg.robot_id} on robot {k + 1}'s "
-                f'topic (expected {self.asked[k] + 1})', throttle_duration_sec=5.0)
-            return
+            return self._reject('request_seq', f'sample request {msg.seq} of robot '
+                                f"{msg.robot_id} on robot {k + 1}'s topic (expected "
+                                f'{self.asked[k] + 1})')
         self.asked[k] = msg.seq
         self._requests.append((k, int(msg.seq)))
         if self.lockstep:
@@ -281,15 +326,13 @@ class SimNode(Node):
     def _on_ack(self, msg: StepAck):
         k = int(msg.robot_id) - 1
         t = msg.stamp.sec + msg.stamp.nanosec * 1e-9
-        v, om = float(msg.v), float(msg.omega)
-        if not (0 <= k < self.n) or abs(t - self.sim.time) > 0.25 * self.dt or not (
-                math.isfinite(v) and math.isfinite(om)):
-            self.malformed += 1
-            self.get_logger().warning(
-                f'rejected a StepAck of robot {msg.robot_id} for t={t:.3f} s (the step is at '
-                f't={self.sim.time:.3f} s)', throttle_duration_sec=5.0)
+        if not (0 <= k < self.n) or abs(t - self.sim.time) > 0.25 * self.dt:
+            return self._reject('ack_step', f'a StepAck of robot {msg.robot_id} for '
+                                f't={t:.3f} s (the step is at t={self.sim.time:.3f} s)')
+        cmd = self._command(k, float(msg.v), float(msg.omega), 'StepAck command')
+        if cmd is None:
             return
-        self.cmd[k] = (v, om)
+        self.cmd[k] = cmd
         self.sent[k] = msg.opinions_sent
         self.wanted[k] = msg.windows_requested
         self.answered[k] = True
@@ -482,6 +525,7 @@ def _report(node: SimNode):
         f'stopped at t={node.sim.time:.2f} s after {node.steps} steps, achieved rtf '
         f'{node.achieved_rtf():.1f}, late lock-step steps {node.late_steps}, '
         f'windows {node.windows}, malformed inputs {node.malformed}'
+        + ''.join(f', {r} {n}' for r, n in node.rejections.items())
         + (f', camera frames {node.camera.frames} '
            f'({1e3 * node.camera_render_s / max(1, node.camera.frames):.1f} ms wall each to '
            'render and publish)' if node.camera is not None else ''))

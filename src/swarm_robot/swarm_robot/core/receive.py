@@ -3,6 +3,12 @@
 - ``SeqFilter``: a message whose (sender, sequence number) a receiver has already accepted is a
   duplicate: counted, not used. Out-of-order delivery inside a sliding window is accepted;
   a message older than the window is rejected as stale (it cannot be told from a duplicate).
+  With ``max_ahead``, a message further ahead of the newest accepted one than that is rejected
+  as a jump (one forged number, say 2^32 - 1, would otherwise make every later real message
+  stale; sequence numbers start at 1, so a sender's first message is judged against 0);
+  ``resync_after`` such messages in a row, each at most ``window`` after the one
+  before, re-anchor the sender there (it really went on while nothing of it arrived). Nothing
+  re-anchors a sender backwards, so replayed old messages stay stale.
 - ``RxQueue``: receive policy ``fifo3``: a bounded queue per row (the nRF24 RX FIFO holds 3
   packets); a message arriving at a full queue is dropped and counted; the robot reads one
   message per cycle with ``pop``.
@@ -57,12 +63,17 @@ class SeqFilter:
         modulus: if the protocol's sequence number wraps (e.g. 256 for one byte), its modulus;
             distances are then taken modulo it (serial-number arithmetic). ``window`` must be
             at most modulus / 2. None: sequence numbers are unbounded integers.
+        max_ahead: the furthest a message may be ahead of a sender's newest accepted one
+            (>= 1); None: any distance.
+        resync_after: how many consecutive jumps (see above) re-anchor a sender, >= 2.
 
-    Attributes ``n_accepted``, ``n_duplicates``, ``n_stale`` count per receiver.
+    Attributes ``n_accepted``, ``n_duplicates``, ``n_stale``, ``n_jumps`` and ``n_resyncs``
+    count per receiver.
     """
 
     def __init__(self, n_receivers: int, n_senders: int, window: int = 64,
-                 modulus: int | None = None):
+                 modulus: int | None = None, max_ahead: int | None = None,
+                 resync_after: int = 3):
         if n_receivers < 0 or n_senders < 1:
             raise ValueError(f'n_receivers={n_receivers}, n_senders={n_senders}: must be '
                              '>= 0 and >= 1')
@@ -71,6 +82,14 @@ class SeqFilter:
         if modulus is not None and not (modulus >= 2 and window <= modulus // 2):
             raise ValueError(f'modulus={modulus} is out of range: must be >= 2 * window '
                              f'(window={window})')
+        if max_ahead is not None and not (max_ahead >= 1 and (
+                modulus is None or max_ahead < modulus // 2)):
+            raise ValueError(f'max_ahead={max_ahead} is out of range: must be >= 1 (and below '
+                             f'modulus / 2 = {None if modulus is None else modulus // 2})')
+        if resync_after < 2:
+            raise ValueError(f'resync_after={resync_after} is out of range: must be >= 2')
+        self.max_ahead = None if max_ahead is None else int(max_ahead)
+        self.resync_after = int(resync_after)
         self.n_receivers = int(n_receivers)
         self.n_senders = int(n_senders)
         self.window = int(window)
@@ -81,6 +100,14 @@ class SeqFilter:
         self.n_accepted = np.zeros(n_receivers, dtype=np.int64)
         self.n_duplicates = np.zeros(n_receivers, dtype=np.int64)
         self.n_stale = np.zeros(n_receivers, dtype=np.int64)
+        self.n_jumps = np.zeros(n_receivers, dtype=np.int64)
+        self.n_resyncs = np.zeros(n_receivers, dtype=np.int64)
+        self._cand = np.zeros((n_receivers, n_senders), dtype=np.int64)    # last jump's seq
+        self._cand_n = np.zeros((n_receivers, n_senders), dtype=np.int64)  # jumps in a row
+
+    def newest(self, receiver: int, sender: int) -> int | None:
+        """The newest sequence number accepted from ``sender`` at ``receiver`` (None: none)."""
+        return int(self._last[receiver, sender]) if self._seen[receiver, sender] else None
 
     def accept(self, receiver_rows, sender_ids, seqs) -> np.ndarray:
         """True for each message to use; duplicates and stale messages give False.
@@ -120,27 +147,50 @@ class SeqFilter:
             m = self.modulus
             d = (d + m // 2) % m - m // 2
         newer = ~seen | (d > 0)
-        back = np.where(newer, 0, -d)      # how far behind the newest accepted
+        if self.max_ahead is not None:
+            # unbounded seqs start at 1: a sender's first message is judged against 0
+            ahead = d if self.modulus is not None else np.where(seen, d, q)
+            far = (seen | (self.modulus is None)) & (ahead > self.max_ahead)
+            cand, cand_n = self._cand[r, s], self._cand_n[r, s]
+            dc = q - cand
+            if self.modulus is not None:
+                dc = (dc + m // 2) % m - m // 2
+            run = far & (cand_n > 0) & (dc > 0) & (dc <= self.window)
+            cand_n = np.where(far, np.where(run, cand_n + 1, 1), 0)
+            resync = far & (cand_n >= self.resync_after)
+            jump = far & ~resync
+            self._cand[r, s] = np.where(far, q, cand)
+            self._cand_n[r, s] = np.where(resync, 0, cand_n)
+            seen = seen & ~resync            # a resync starts the sender afresh at q
+            newer = (newer & ~jump) | resync
+        else:
+            jump = resync = np.zeros(r.size, dtype=bool)
+        back = np.where(newer | jump, 0, -d)   # how far behind the newest accepted
         in_window = back < self.window
         bit = np.left_shift(np.uint64(1), np.minimum(back, 63).astype(np.uint64))
         old_seen = (bits & bit) != 0
-        dup = ~newer & in_window & old_seen
-        stale = ~newer & ~in_window
-        ok = ~dup & ~stale
+        dup = ~newer & ~jump & in_window & old_seen
+        stale = ~newer & ~in_window & ~jump
+        ok = ~dup & ~stale & ~jump
         # update the newest and the bitmap of the rows that accepted something
         shift = np.where(seen, d, 64)
         big = shift >= 64
         shifted = np.left_shift(bits, np.minimum(np.maximum(shift, 0), 63).astype(np.uint64))
         new_bits = np.where(newer, np.where(big, np.uint64(1), shifted | np.uint64(1)),
                             bits | np.where(ok, bit, np.uint64(0)))
-        self._bits[r, s] = new_bits
+        keep = ~jump                       # a jump leaves the sender's state as it was
+        self._bits[r, s] = np.where(keep, new_bits, bits)
         self._last[r, s] = np.where(newer, q, last)
-        self._seen[r, s] = True
+        self._seen[r, s] = self._seen[r, s] | keep
         np.add.at(self.n_accepted, r[ok], 1)
         if dup.any():
             np.add.at(self.n_duplicates, r[dup], 1)
         if stale.any():
             np.add.at(self.n_stale, r[stale], 1)
+        if jump.any():
+            np.add.at(self.n_jumps, r[jump], 1)
+        if resync.any():
+            np.add.at(self.n_resyncs, r[resync], 1)
         return ok
 
 

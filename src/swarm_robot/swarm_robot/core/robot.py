@@ -14,6 +14,14 @@ gathers its inputs from asynchronous messages and hands its outputs back:
   stream it buffers (``on_accel``). The window's energy (``sensors.window_energy``'s rule:
   high-pass + RMS of the float32 samples) is thresholded at ``theta_e``. A window whose
   samples are not in yet is waited for (``window_wait_s``; then the sample counts as missed).
+- Checks: every input is checked against what can be true before it is used (``guard``):
+  a window only for the request it answers, at the configured rate, of a length in range
+  (1 sample to ``MAX_WINDOW_S``), with finite
+  samples within the IMU's range; a chunk stamped within ``accel_history_s`` behind and
+  ``guard.MAX_AHEAD_S`` ahead of the robot's clock; an opinion only from another roster id,
+  of a kind the trial's strategy sends, stamped no later than the clock allows, and not
+  more than ``MAX_SEQ_JUMP`` ahead of its sender's last. A rejection is counted by reason
+  (``Counters.rejections``; their total is ``malformed_inputs``).
 - Messages: every opinion heard goes through the duplicate filter, then waits in the inbox;
   a step takes the opinions stamped before it, in sender order, and puts each through the
   broadcast's link model (``LinkReplay``: the uniform that decides the copy's fate is the one
@@ -33,6 +41,7 @@ import math
 import numpy as np
 
 from . import brain, kernels, rng
+from .guard import MAX_AHEAD_S, Rejections
 from .params import FAULTS, RobotConfig
 from .receive import RxQueue, SeqFilter
 from .rng import child_seed, Streams
@@ -41,6 +50,14 @@ from .walk import WalkState
 
 KIND_OBSERVATION, KIND_DECISION, KIND_SOFT = 0, 1, 2
 MAX_SENDERS = 65536
+# the kinds of opinion each strategy sends (Opinion.KIND_*)
+KINDS_OF = {'none': (KIND_OBSERVATION,), 'positive': (KIND_OBSERVATION, KIND_DECISION),
+            'soft': (KIND_SOFT,)}
+MAX_ACCEL = 16 * 9.80665     # m/s^2: the MPU6050's widest range, +-16 g per axis
+MAX_ENERGY = 1e3             # m/s^2 RMS: far above any window of samples within MAX_ACCEL
+MAX_SEQ_JUMP = 256           # how far a sender's seq may move on at once (lost in a row)
+MAX_CHUNK_S = 2.0            # s of samples one accelerometer chunk may hold
+MAX_WINDOW_S = 60.0          # s of samples one sample window may hold (window_s's bound)
 SAMPLE_SOURCES = ('request', 'stream')
 _EPS = 1e-9
 
@@ -88,6 +105,14 @@ class Counters:
     accel_chunks_lost: int = 0
     samples_missed: int = 0
     msgs_screened: int = 0
+    rejections: Rejections = field(default_factory=Rejections)
+    last_reason: str = ''
+
+    def reject(self, reason: str) -> None:
+        """Count one rejected input (``malformed_inputs`` is the total)."""
+        self.rejections.add(reason)
+        self.last_reason = reason
+        self.malformed_inputs += 1
 
 
 @dataclass(frozen=True)
@@ -215,7 +240,8 @@ class Robot:
             child_seed(seed, 0, rng.WALK, robot_id - 1))])
         self.state = brain.BrainState.new(1, cfg.decision)
         self.walk = WalkState.new(1, self.walk_streams, cfg.walk)
-        self.seq_filter = SeqFilter(1, MAX_SENDERS)
+        self.seq_filter = SeqFilter(1, MAX_SENDERS, max_ahead=MAX_SEQ_JUMP)
+        self.chunk_seq = SeqFilter(1, 1, max_ahead=MAX_SEQ_JUMP)
         self.queue = RxQueue(1, cfg.receive.depth)
         self.counters = Counters()
         self._P = kernels.pack_config(cfg)
@@ -227,11 +253,11 @@ class Robot:
         self._due_since: float | None = None
         self._req_seq = 0                 # windows requested
         self._windows: dict = {}          # request seq -> energy (request mode)
+        self._answered = 0                # the last request seq a window was taken for
         self._accel_t: deque = deque()
         self._accel_a: deque = deque()
         self._accel_end = -math.inf
         self._accel_history_s = accel_history_s
-        self._next_chunk_seq: int | None = None
         self._window_wait_s = window_wait_s
         self._min_fill = min_window_fill
         self._seq = 0
@@ -255,50 +281,72 @@ class Robot:
         ``stamp``. Out of range (beyond ``max_range_m``) reads as nothing seen. Returns False
         (and counts it) for a malformed reading."""
         if index not in (0, 1, 2) or math.isnan(range_m) or range_m < 0:
-            self.counters.malformed_inputs += 1
+            self.counters.reject('tof_value')
             return False
         self.tof_mm[0, index] = math.inf if range_m > max_range_m else range_m * 1000.0
         self.tof_stamp[index] = stamp
         return True
 
-    def on_window(self, seq: int, ax, ay, az, energy: float = math.nan) -> bool:
-        """Request mode: the samples (or the drawn energy) of requested window ``seq``."""
-        if self.sample_source != 'request' or not 1 <= seq <= self._req_seq or (
-                seq in self._windows):
-            self.counters.malformed_inputs += 1
+    def on_window(self, seq: int, ax, ay, az, energy: float = math.nan,
+                  rate_hz: float | None = None) -> bool:
+        """Request mode: the samples (or the drawn energy) of requested window ``seq``, taken
+        at ``rate_hz`` (None: not checked). Returns False (and counts the reason) for a window
+        that answers no open request, or whose rate, length or values cannot be the IMU's."""
+        reason = self._window_problem(seq, ax, ay, az, energy, rate_hz)
+        if reason is not None:
+            self.counters.reject(reason)
             return False
-        ax, ay, az = (np.asarray(v, dtype=np.float32) for v in (ax, ay, az))
+        self._answered = seq
         if math.isfinite(energy):
-            e = float(energy)
-        elif ax.shape == ay.shape == az.shape and ax.ndim == 1 and ax.size > 0 and (
-                np.isfinite(ax).all() and np.isfinite(ay).all() and np.isfinite(az).all()):
-            a = magnitude(ax, ay, az)
-            e = float(rms_energy(a[None, :], self.cfg.sensing)[0])
+            self._windows[seq] = float(energy)
         else:
-            self.counters.malformed_inputs += 1
-            return False
-        self._windows[seq] = e
+            a = magnitude(*(np.asarray(v, dtype=np.float32) for v in (ax, ay, az)))
+            self._windows[seq] = float(rms_energy(a[None, :], self.cfg.sensing)[0])
         return True
 
-    def on_accel(self, t0: float, rate_hz: float, ax, ay, az, seq: int | None = None) -> bool:
-        """Stream mode: a chunk of accelerometer samples, the first at ``t0`` (s).
-
-        Returns False (and counts it) for a malformed chunk: unequal lengths, a bad rate,
-        non-finite values, or samples older than what is buffered (out of order).
-        """
+    def _window_problem(self, seq, ax, ay, az, energy, rate_hz) -> str | None:
+        if self.sample_source != 'request':
+            return 'window_unexpected'
+        if seq != self._req_seq or seq <= self._answered:
+            return 'window_seq'        # only the open request's, once
+        if rate_hz is not None and not abs(rate_hz - self.cfg.sensing.rate_hz) <= (
+                1e-6 * self.cfg.sensing.rate_hz):
+            return 'window_rate'
+        if math.isfinite(energy):
+            return None if 0.0 <= energy <= MAX_ENERGY else 'window_energy'
+        if not math.isnan(energy):
+            return 'window_energy'
         ax, ay, az = (np.asarray(v, dtype=np.float32) for v in (ax, ay, az))
-        if not (ax.shape == ay.shape == az.shape) or ax.ndim != 1 or ax.size == 0 or not (
-                rate_hz > 0 and math.isfinite(rate_hz)) or not (
-                np.isfinite(ax).all() and np.isfinite(ay).all() and np.isfinite(az).all()):
-            self.counters.malformed_inputs += 1
-            return False
-        if t0 < self._accel_end - 0.5 / rate_hz:
-            self.counters.malformed_inputs += 1
+        if not (ax.shape == ay.shape == az.shape) or ax.ndim != 1 or not (
+                0 < ax.size <= MAX_WINDOW_S * self.cfg.sensing.rate_hz):
+            return 'window_length'
+        if not all(np.isfinite(v).all() and np.abs(v).max() <= MAX_ACCEL for v in (ax, ay, az)):
+            return 'window_values'
+        return None
+
+    def on_accel(self, t0: float, rate_hz: float, ax, ay, az, seq: int | None = None,
+                 now: float | None = None) -> bool:
+        """Stream mode: a chunk of accelerometer samples, the first at ``t0`` (s), received at
+        robot time ``now`` (None: not checked).
+
+        Returns False (and counts the reason) for a malformed chunk: unequal lengths or more
+        than ``MAX_CHUNK_S`` of samples, a rate other than the IMU's, values beyond its range,
+        a stamp outside [now - accel_history_s, now + MAX_AHEAD_S], samples older than what
+        is buffered (out of order), or a seq far ahead of the last one's.
+        """
+        reason = self._chunk_problem(t0, rate_hz, ax, ay, az, now)
+        if reason is not None:
+            self.counters.reject(reason)
             return False
         if seq is not None:
-            if self._next_chunk_seq is not None and seq > self._next_chunk_seq:
-                self.counters.accel_chunks_lost += seq - self._next_chunk_seq
-            self._next_chunk_seq = seq + 1
+            last = self.chunk_seq.newest(0, 0)
+            resyncs = int(self.chunk_seq.n_resyncs[0])
+            if not self.chunk_seq.accept([0], [0], [seq])[0]:
+                self.counters.reject('chunk_seq')
+                return False
+            if last is not None and seq > last + 1 and self.chunk_seq.n_resyncs[0] == resyncs:
+                self.counters.accel_chunks_lost += seq - last - 1
+        ax, ay, az = (np.asarray(v, dtype=np.float32) for v in (ax, ay, az))
         t = t0 + np.arange(ax.size) / rate_hz
         self._accel_t.append(t)
         self._accel_a.append(magnitude(ax, ay, az))
@@ -308,17 +356,51 @@ class Robot:
             self._accel_a.popleft()
         return True
 
-    def on_opinion(self, sender_id: int, seq: int, value: int, stamp: float) -> bool:
-        """A broadcast heard on the swarm topic, sent at ``stamp``; True if it was kept for
-        the next step (where the link model decides whether it arrived)."""
+    def _chunk_problem(self, t0, rate_hz, ax, ay, az, now) -> str | None:
+        ax, ay, az = (np.asarray(v, dtype=np.float32) for v in (ax, ay, az))
+        rate = self.cfg.sensing.rate_hz
+        if not (math.isfinite(rate_hz) and abs(rate_hz - rate) <= 1e-6 * rate):
+            return 'chunk_rate'
+        if not (ax.shape == ay.shape == az.shape) or ax.ndim != 1 or not (
+                0 < ax.size <= MAX_CHUNK_S * rate):
+            return 'chunk_length'
+        if not all(np.isfinite(v).all() and np.abs(v).max() <= MAX_ACCEL for v in (ax, ay, az)):
+            return 'chunk_values'
+        if not math.isfinite(t0) or (now is not None and not (
+                now - self._accel_history_s <= t0 <= now + MAX_AHEAD_S)):
+            return 'chunk_stamp'
+        if t0 < self._accel_end - 0.5 / rate_hz:
+            return 'chunk_order'
+        return None
+
+    def on_opinion(self, sender_id: int, seq: int, value: int, stamp: float,
+                   kind: int | None = None, now: float | None = None) -> bool:
+        """A broadcast heard on the swarm topic, sent at ``stamp`` and heard at robot time
+        ``now`` (None: not checked); True if it was kept for the next step (where the link
+        model decides whether it arrived). ``kind`` (None: not checked) must be one the
+        trial's strategy sends."""
         if sender_id == self.robot_id:
             return False
-        if not (1 <= sender_id <= self.n_robots) or value not in (0, 1) or seq < 1 or (
-                not math.isfinite(stamp)):
-            self.counters.malformed_inputs += 1
+        reason = None
+        if not 1 <= sender_id <= self.n_robots:
+            reason = 'opinion_sender'
+        elif value not in (0, 1):
+            reason = 'opinion_value'
+        elif kind is not None and kind not in KINDS_OF[self.cfg.strategy.strategy]:
+            reason = 'opinion_kind'
+        elif not math.isfinite(stamp) or (now is not None and stamp > now + MAX_AHEAD_S):
+            reason = 'opinion_stamp'
+        elif seq < 1:
+            reason = 'opinion_seq'
+        if reason is not None:
+            self.counters.reject(reason)
             return False
+        jumps = int(self.seq_filter.n_jumps[0])
         if not self.seq_filter.accept([0], [sender_id], [seq])[0]:
-            self.counters.msgs_duplicate += 1
+            if self.seq_filter.n_jumps[0] > jumps:
+                self.counters.reject('opinion_seq_jump')
+            else:
+                self.counters.msgs_duplicate += 1
             return False
         self._inbox.append((float(stamp), int(sender_id), int(seq), int(value)))
         self._heard[sender_id] = max(self._heard.get(sender_id, 0), int(seq))
@@ -492,6 +574,8 @@ class Robot:
             'msgs_dropped': self.counters.msgs_dropped,
             'msgs_duplicate': self.counters.msgs_duplicate,
             'malformed_inputs': self.counters.malformed_inputs,
+            'rejected_reasons': [k for k, _ in self.counters.rejections.items()],
+            'rejected_counts': [n for _, n in self.counters.rejections.items()],
             'samples_missed': self.counters.samples_missed,
             'accel_chunks_lost': self.counters.accel_chunks_lost,
             'last_energy': self.last_energy,

@@ -1,0 +1,146 @@
+"""System tier: the attacks and faults of issue #15 replayed against real trials.
+
+Two lock-step trials are started by scripts/run_trial.sh at the same second (fill 0.48 and
+0.8, different seeds), each on the domain the script picks for it. While trial A runs, a
+hostile rclpy node of its own (tests/hostile_node.py, a separate process on A's domain) sends
+forged opinions (senders outside the roster, a seq of 2^32 - 1, a bad kind and value), sample
+windows that answer no request, NaN and 1e6 m/s wheel commands, a sample request out of
+sequence, a /clock at t = 100000 s and five spoofed RobotStates that say every robot decided;
+then A's recorder is killed with SIGKILL.
+
+A lock-step trial is its batch twin robot by robot (tests/test_lockstep_twin.py), which makes
+"the same result as without the attack" exact: each trial's decisions, decision times, alpha
+and beta must equal its twin's; every attack must show in the rejection counts; A must still
+write result.json (exit 1 naming the recorder); each bag holds only its own trial.
+"""
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+
+from procs import read_bag, ROOT, wait_until
+import pytest
+
+from swarm_analysis.core.live import batch_twin
+
+pytestmark = [pytest.mark.system, pytest.mark.slow]
+SCRIPT = ROOT / 'scripts' / 'run_trial.sh'
+HOSTILE = ROOT / 'tests' / 'hostile_node.py'
+ROBOTS = 3
+
+
+def _start_trial(out: Path, fill: str, seed: int, params: Path) -> subprocess.Popen:
+    env = dict(os.environ)
+    env.pop('ROS_DOMAIN_ID', None)      # the script picks a free domain for each trial
+    return subprocess.Popen(
+        ['bash', str(SCRIPT), '--out', str(out), '--strategy', 'soft', '--fill', fill,
+         '--seed', str(seed), '--robots', str(ROBOTS), '--t-end', '120', '--lockstep',
+         '--params', str(params)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True)
+
+
+def _domain(out: Path) -> int:
+    return int((out / 'domain.txt').read_text().split()[1])
+
+
+def _pid(out: Path, name: str) -> int:
+    for line in (out / 'pids.txt').read_text().splitlines():
+        if line.split()[0] == name:
+            return int(line.split()[1])
+    raise KeyError(name)
+
+
+@pytest.fixture(scope='module')
+def trials(tmp_path_factory):
+    root = tmp_path_factory.mktemp('fault_injection')
+    params = root / 'params.yaml'
+    # decisions after ~60-100 s of sim time: the trial outlasts the attacks and the kill
+    params.write_text('theta_o: 40\n')
+    a, c = root / 'a', root / 'c'
+    pa = _start_trial(a, '0.48', 3, params)
+    pc = _start_trial(c, '0.8', 5, params)
+    hostile = None
+    try:
+        # generous deadlines: both trials start ~15 processes on two busy cores
+        assert wait_until(lambda: (a / 'domain.txt').is_file(), 120), 'trial a did not start'
+        env = dict(os.environ, ROS_DOMAIN_ID=str(_domain(a)))
+        hostile = subprocess.run([sys.executable, str(HOSTILE), '--robots', str(ROBOTS)],
+                                 env=env, capture_output=True, text=True, timeout=300)
+        assert hostile.returncode == 0, hostile.stdout + hostile.stderr[-3000:]
+        os.kill(_pid(a, 'recorder'), signal.SIGKILL)
+        out_a = pa.communicate(timeout=600)
+        out_c = pc.communicate(timeout=600)
+    finally:
+        for p in (pa, pc):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+                p.wait(60)
+    return {'a': (a, pa.returncode, out_a), 'c': (c, pc.returncode, out_c),
+            'hostile': json.loads(hostile.stdout.splitlines()[-1])}
+
+
+def _robots(res: dict) -> list:
+    return [(r['decision'], r['decision_time'], r['alpha'], r['beta']) for r in res['robots']]
+
+
+def _twin(out: Path) -> list:
+    t = batch_twin(out)
+    return list(zip(t['robot_decision'], t['robot_decision_time'], t['robot_alpha'],
+                    t['robot_beta']))
+
+
+def test_the_attacked_trial_is_its_twin_and_survives_its_recorder(trials):
+    a, rc, (stdout, stderr) = trials['a']
+    assert rc == 1, stderr[-3000:]                  # the recorder died: named, not hidden
+    assert "node 'recorder' died" in stderr and 'recorder_died' in stderr, stderr[-3000:]
+    res = json.loads((a / 'result.json').read_text())
+    assert res['end_reason'] == 'all_decided', stderr[-3000:]
+    assert _robots(res) == _twin(a)
+    assert any(d != -1 for d, *_ in _robots(res))
+
+
+def test_every_attack_is_counted(trials):
+    a, _, _ = trials['a']
+    res = json.loads((a / 'result.json').read_text())
+    sent = trials['hostile']['sent']
+    r1 = res['robots'][0]['rejected']
+    assert r1.get('opinion_sender', 0) == 50, r1
+    for reason in ('opinion_seq_jump', 'opinion_kind', 'opinion_value'):
+        assert r1.get(reason, 0) == 1, (reason, r1)
+    assert r1.get('window_seq', 0) == sent['windows'], r1
+    assert r1.get('clock_jump', 0) == 1, r1
+    assert r1.get('foreign_publisher', 0) >= 1, r1
+    # the monitor: every spoofed state rejected, the rogue clock too, the intruder named
+    states = sum(n for k, n in res['rejected'].items() if k.startswith('state_'))
+    assert states >= sent['states'], res['rejected']
+    assert res['rejected'].get('clock_jump', 0) == 1, res['rejected']
+    assert '/hostile' in res['intruders'].get('/clock', []), res['intruders']
+    log = (a / 'logs' / 'sim_node.log').read_text()
+    assert 'cmd_not_finite 1' in log and 'cmd_clamped 1' in log, log[-2000:]
+    assert 'request_seq 1' in log, log[-2000:]
+
+
+def test_the_concurrent_trial_is_its_own_twin(trials):
+    c, rc, (_, stderr) = trials['c']
+    assert rc == 0, stderr[-3000:]
+    res = json.loads((c / 'result.json').read_text())
+    assert res['fill'] == pytest.approx(0.8) and res['rejected'] == {}
+    assert res['intruders'] == {}
+    assert _robots(res) == _twin(c)
+    assert _domain(c) != _domain(trials['a'][0])
+
+
+def test_each_bag_holds_only_its_own_trial(trials):
+    for key, fill in (('a', 0.48), ('c', 0.8)):
+        out = trials[key][0]
+        _, msgs, _ = read_bag(out / 'bag')
+        assert [m.fill for m in msgs['/arena']] == [pytest.approx(fill)], key
+        assert {s.robot_id for i in range(1, ROBOTS + 1)
+                for s in msgs.get(f'/robot_{i}/state', [])} <= set(range(1, ROBOTS + 1))
+    # c's bag is whole and ends with its own result
+    _, msgs, _ = read_bag(trials['c'][0] / 'bag')
+    assert [r.trial_id for r in msgs['/trial/result']] == ['c']
