@@ -60,7 +60,7 @@ usage: run_trial.sh --fill F --seed S --robots N --out DIR [--strategy none|posi
                poses; they are most of the messages and cost the trial speed,
                docs/live-trial.md). The bridge backend always records its sensor streams.
   --domain     ROS_DOMAIN_ID (default: an exported ROS_DOMAIN_ID, else a random free one in
-               1..101); held for the trial's life (a lock under /tmp/swarm-inspect-domains)
+               1..101); held for the trial's life (a lock file in the temporary folder)
   --timeout    wall-clock limit of the whole trial, whole s (default 1800)
   --camera     the sim renders the overhead camera and camera_node tracks the robots in it
                (/tracker/poses, /robot_<i>/pose_tracked); sim backend only, keep --rtf low

@@ -14,6 +14,7 @@ and beta must equal its twin's; every attack must show in the rejection counts; 
 write result.json (exit 1 naming the recorder); each bag holds only its own trial.
 """
 
+import fcntl
 import json
 import os
 from pathlib import Path
@@ -144,3 +145,50 @@ def test_each_bag_holds_only_its_own_trial(trials):
     # c's bag is whole and ends with its own result
     _, msgs, _ = read_bag(trials['c'][0] / 'bag')
     assert [r.trial_id for r in msgs['/trial/result']] == ['c']
+
+
+def test_an_exported_domain_is_honoured_and_a_taken_one_refused(tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID='57', SWARM_DOMAIN_LOCK_DIR=str(tmp_path / 'locks'))
+    (tmp_path / 'locks').mkdir()
+    with open(tmp_path / 'locks' / '57.lock', 'w') as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)   # another trial holds domain 57
+        r = subprocess.run(['bash', str(SCRIPT), '--out', str(tmp_path / 'x'), '--fill', '0.5',
+                            '--seed', '1', '--robots', '1'], env=env, capture_output=True,
+                           text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        f"run_trial: ROS_DOMAIN_ID 57 is taken by another trial on this machine (lock "
+        f"{tmp_path / 'locks' / '57.lock'}); give another or none"]
+    # free, it is the trial's domain
+    p = subprocess.Popen(['bash', str(SCRIPT), '--out', str(tmp_path / 'y'), '--fill', '0.5',
+                          '--seed', '1', '--robots', '1', '--no-record'], env=env,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    try:
+        assert wait_until(lambda: (tmp_path / 'y' / 'domain.txt').is_file(), 120)
+        assert _domain(tmp_path / 'y') == 57
+    finally:
+        os.killpg(p.pid, signal.SIGINT)
+        p.communicate(timeout=120)
+
+
+def test_the_sim_refuses_a_domain_whose_clock_is_taken(tmp_path):
+    import rclpy
+    from rclpy.context import Context
+    from rosgraph_msgs.msg import Clock
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('other_sim', context=ctx)
+    try:
+        node.create_publisher(Clock, '/clock', 1)
+        r = subprocess.run(['ros2', 'run', 'swarm_sim', 'sim_node'], capture_output=True,
+                           text=True, timeout=120)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('sim_node: /clock already has a '
+                                                   'publisher on ROS_DOMAIN_ID='), lines
+    assert '/other_sim' in lines[0]

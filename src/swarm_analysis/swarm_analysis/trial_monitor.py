@@ -91,8 +91,12 @@ def _trial_robot_params(path: str) -> tuple[str, float, str]:
         return '', math.nan, ''
     from swarm_analysis.core.live import parameters_file, robot_config
 
-    with open(path, encoding='utf-8') as fh:
-        text = fh.read()
+    try:
+        with open(path, encoding='utf-8') as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise ValueError(f'parameters_file={path!r} is not allowed: cannot read it: '
+                         f'{exc.strerror or exc}') from None
     cfg = robot_config(parameters_file(path))
     return cfg.strategy.strategy, float(cfg.strategy.eta), text
 

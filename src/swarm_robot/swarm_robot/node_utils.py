@@ -155,6 +155,9 @@ def guard_clock(node, guard, on_reject) -> None:
                                                  reliability=ReliabilityPolicy.BEST_EFFORT))
 
 
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'   # rmw's node name of an endpoint not yet matched to a node
+
+
 class IntruderWatch:
     """Once a wall second, the publishers of some topics, against who may publish there.
 
@@ -179,10 +182,14 @@ class IntruderWatch:
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def foreign(self, topic: str) -> list:
-        """The publishers on ``topic`` that may not publish there (graph endpoint infos)."""
+        """The publishers on ``topic`` that may not publish there (graph endpoint infos).
+
+        An endpoint whose node the graph does not name yet (discovery sends the two apart)
+        is judged once it is named.
+        """
         ok = self.allowed[topic]
         return [e for e in self.node.get_publishers_info_by_topic(topic)
-                if not ok(e.node_name, e.node_namespace)]
+                if e.node_name != UNKNOWN_NODE and not ok(e.node_name, e.node_namespace)]
 
     def check(self) -> None:
         for topic in self.allowed:

@@ -111,7 +111,7 @@ from swarm_robot import qos
 from swarm_robot.core import rng
 from swarm_robot.core.guard import Rejections
 from swarm_robot.core.params import param_specs
-from swarm_robot.node_utils import declare, RejectLog, run_node, to_time
+from swarm_robot.node_utils import declare, RejectLog, run_node, to_time, UNKNOWN_NODE
 from swarm_sim.core.live import LiveSim
 from swarm_sim.core.world import WorldConfig
 from swarm_sim.node_params import camera_specs, SIM_NODE_SPECS
@@ -123,7 +123,7 @@ CAMERA_STREAM = rng.CAMERA
 # a robot's command limits: the largest speed and turn rate its parameters allow
 MAX_V_MPS = float(param_specs()['speed_mps'].hi)
 MAX_OMEGA_RAD_S = float(param_specs()['turn_rate_rad_s'].hi)
-CLOCK_CHECK_S = 1.0   # wall s the sim looks for another /clock publisher before it starts
+CLOCK_CHECK_S = 2.0   # wall s the sim looks for another /clock publisher before it starts
 
 
 class SimNode(Node):
@@ -219,6 +219,11 @@ class SimNode(Node):
         end = time.monotonic() + CLOCK_CHECK_S
         while True:
             pubs = self.get_publishers_info_by_topic('/clock')
+            # the graph may list an endpoint before its node's name: wait a moment for it
+            if pubs and time.monotonic() < end and any(
+                    e.node_name == UNKNOWN_NODE for e in pubs):
+                time.sleep(0.1)
+                continue
             if pubs:
                 who = ', '.join(f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in pubs)
                 raise ValueError(
