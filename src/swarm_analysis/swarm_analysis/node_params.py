@@ -24,8 +24,9 @@ MONITOR_SPECS: dict[str, ParamSpec] = {
     't_end': T_END,
     'lost_timeout_s': _wall_s(5.0, 'wall s without a state before a robot is lost'),
     'startup_timeout_s': _wall_s(120.0, 'wall s to wait for /clock to start before giving up'),
-    'stall_timeout_s': _wall_s(20.0, 'wall s without /clock progress, once it ran, before '
-                               'giving up'),
+    'stall_timeout_s': _wall_s(40.0, 'wall s without /clock progress, once it ran, before '
+                               'giving up (longer than the DDS lease, ~20 s, after which a '
+                               'lock-step sim drops a killed robot)'),
     'output': ParamSpec('str', default='', description="path of result.json to write ('' = "
                         'do not write)'),
     'trial_id': ParamSpec('str', default='', description='trial id copied into the result'),

@@ -28,7 +28,7 @@ Parameters (all read-only):
         the clock ran at least LOST_SIM_S = 3 s of sim time, three of a robot's state periods,
         since its last state).
     startup_timeout_s (double, default 120.0): wall s to wait for /clock to start.
-    stall_timeout_s (double, default 20.0): wall s without /clock progress, once it ran,
+    stall_timeout_s (double, default 40.0): wall s without /clock progress, once it ran,
         before giving up.
     output (string, default ''): path of result.json to write ('' = do not write).
     trial_id (string, default ''), seed (int, default 0): copied into the result.

@@ -8,9 +8,12 @@ t, then StepSync t with every robot's opinion count; the robots step and answer 
 (their command, opinions and windows so far); once every robot has answered, and every window
 they asked for has come in, the bodies are driven to t + dt. A step waits for every robot
 however long it takes (a warning names the late robots every ``lockstep_timeout_s``), unless
-``lockstep_skip_late`` lets it go on with their last command. The robots' control_period_s must
-be this node's dt. Before the first step it waits until every robot and listener is matched on
-its topics (up to ``wait_for_robots_s``, see there).
+``lockstep_skip_late`` lets it go on with their last command; a late robot whose node has
+left the graph (no publisher on its cmd_vel; DDS notices a killed process within its lease,
+up to ~20 s) is dropped: it holds still, is not waited for again, and the monitor reports it
+lost while the others go on. The robots' control_period_s must be this node's dt. Before the
+first step it waits until every robot and listener is matched on its topics (up to
+``wait_for_robots_s``, see there).
 
 Commands: a non-finite cmd_vel (or StepAck command) is rejected; one beyond the robots' limits
 (the bounds of speed_mps and turn_rate_rad_s, swarm_robot.core.params) is clamped to them;
@@ -164,6 +167,7 @@ class SimNode(Node):
 
         self.cmd = np.zeros((self.n, 2))
         self.answered = np.zeros(self.n, dtype=bool)  # lock-step: acked the current step
+        self.dropped = np.zeros(self.n, dtype=bool)   # lock-step: robots gone, not waited for
         self.sent = np.zeros(self.n, dtype=np.int64)   # opinions each robot broadcast so far
         self.wanted = np.zeros(self.n, dtype=np.int64)   # windows each robot asked for (acks)
         self.asked = np.zeros(self.n, dtype=np.int64)    # highest window request received
@@ -345,7 +349,22 @@ class SimNode(Node):
             self._tick()  # steps once every robot has answered
 
     def _all_answered(self) -> bool:
-        return bool(self.answered.all() and (self.asked >= self.wanted).all())
+        live = ~self.dropped
+        return bool((self.answered | self.dropped).all()
+                    and (self.asked >= self.wanted)[live].all())
+
+    def _drop_gone(self, late: list) -> list:
+        """Lock-step: drop the late robots whose node has left the graph (no publisher on
+        its cmd_vel any more); they hold still from now on. Returns their ids."""
+        gone = [i for i in late if self.cmd_sub[i - 1].get_publisher_count() == 0]
+        for i in gone:
+            self.dropped[i - 1] = True
+            self.cmd[i - 1] = 0.0
+            self.get_logger().error(
+                f'lock-step: robot {i} is gone (its node left the graph): dropped after '
+                f'{self.lockstep_timeout_s} s at t={self.sim.time:.2f} s; the trial goes on '
+                'without it')
+        return gone
 
     def _robots_ready(self) -> bool:
         """Every robot is up, and every listener that must not miss its first messages (the
@@ -399,9 +418,11 @@ class SimNode(Node):
                 self._do_step()
             elif now - self._step_wall > self.lockstep_timeout_s * (1 + self._warned_wall):
                 self._warned_wall += 1
-                late = (np.flatnonzero(~self.answered | (self.asked < self.wanted))
-                        + 1).tolist()
-                if self.lockstep_skip_late:
+                late = (np.flatnonzero((~self.answered | (self.asked < self.wanted))
+                                       & ~self.dropped) + 1).tolist()
+                if self._drop_gone(late) and self._all_answered():
+                    self._do_step()
+                elif self.lockstep_skip_late:
                     self.late_steps += 1
                     self.get_logger().warning(
                         f'lock-step: no answer from robot(s) {late} for the step at '
