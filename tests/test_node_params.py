@@ -28,7 +28,7 @@ BAD = [
     ('swarm_analysis', 'trial_monitor', ['-p', 't_end:=-1.0'],
      'trial_monitor: t_end=-1 is out of range: must be in (0, 1e6]'),
     ('swarm_analysis', 'trial_monitor', ['-p', 'parameters_file:=no_such_params.yaml'],
-     "trial_monitor: [Errno 2] No such file or directory: 'no_such_params.yaml'"),
+     "trial_monitor: parameters_file='no_such_params.yaml' is not allowed: cannot read it"),
     ('swarm_analysis', 'recorder', ['-p', 'storage:=zip'],
      "recorder: storage='zip' is not allowed"),
     ('swarm_sim', 'radio_bridge', ['-p', 'port:=no_such_port', '-p', 'baudrate:=5'],
