@@ -84,25 +84,32 @@ def main() -> int:
     # wheel commands the robot cannot make, and a request out of sequence
     cmd_pub = node.create_publisher(Twist, '/robot_1/cmd_vel', RELIABLE)
     _matched(cmd_pub, 1, node)
+    # each five times, a moment apart: the sim reads cmd_vel with depth 1, and the robot's own
+    # next command may replace one before it is read
     for v in (math.nan, 1e6):
-        t = Twist()
-        t.linear.x = v
-        cmd_pub.publish(t)
-        _wait(node, lambda: False, 0.3)   # the sim reads cmd_vel with depth 1: one at a time
+        for _ in range(5):
+            t = Twist()
+            t.linear.x = v
+            cmd_pub.publish(t)
+            _wait(node, lambda: False, 0.1)
     req_pub = node.create_publisher(SampleRequest, '/robot_1/sample_request', RELIABLE)
     _matched(req_pub, 1, node)
     req_pub.publish(SampleRequest(robot_id=1, seq=FORGED_SEQ))
-    sent['commands'] = 2
+    sent['commands'] = 10
     sent['requests'] = 1
 
     at_sim_s = now['t']
     # a rogue clock far ahead
     clock_pub = node.create_publisher(Clock, '/clock', RELIABLE)
     _matched(clock_pub, args.robots + 1, node)
-    c = Clock()
-    c.clock.sec = 100000
-    clock_pub.publish(c)
-    sent['clock'] = 1
+    # five times, each far from the one before (never a consistent run that would resync), a
+    # moment apart: a reader's /clock queue holds one message, the next real one replaces it
+    for k in range(1, 6):
+        c = Clock()
+        c.clock.sec = 100000 * k
+        clock_pub.publish(c)
+        _wait(node, lambda: False, 0.2)
+    sent['clock'] = 5
 
     # five spoofed states: every robot decided "vibrating" with full confidence
     state_pubs = []

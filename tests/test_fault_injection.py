@@ -5,8 +5,8 @@ Two lock-step trials are started by scripts/run_trial.sh at the same second (fil
 hostile rclpy node of its own (tests/hostile_node.py, a separate process on A's domain) sends
 forged opinions (senders outside the roster, a seq of 2^32 - 1, a bad kind and value), sample
 windows that answer no request, NaN and 1e6 m/s wheel commands, a sample request out of
-sequence, a /clock at t = 100000 s and five spoofed RobotStates that say every robot decided;
-then A's recorder is killed with SIGKILL.
+sequence, /clock times from t = 100000 s on and five spoofed RobotStates that say every robot
+decided; then A's recorder is killed with SIGKILL.
 
 A lock-step trial is its batch twin robot by robot (tests/test_lockstep_twin.py), which makes
 "the same result as without the attack" exact: each trial's decisions, decision times, alpha
@@ -18,6 +18,7 @@ import fcntl
 import json
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -113,16 +114,19 @@ def test_every_attack_is_counted(trials):
     for reason in ('opinion_seq_jump', 'opinion_kind', 'opinion_value'):
         assert r1.get(reason, 0) == 1, (reason, r1)
     assert r1.get('window_seq', 0) == sent['windows'], r1
-    assert r1.get('clock_jump', 0) == 1, r1
+    assert 1 <= r1.get('clock_jump', 0) <= sent['clock'], r1
     assert r1.get('foreign_publisher', 0) >= 1, r1
     # the monitor: every spoofed state rejected, the rogue clock too, the intruder named
     states = sum(n for k, n in res['rejected'].items() if k.startswith('state_'))
     assert states >= sent['states'], res['rejected']
-    assert res['rejected'].get('clock_jump', 0) == 1, res['rejected']
+    assert 1 <= res['rejected'].get('clock_jump', 0) <= sent['clock'], res['rejected']
     assert '/hostile' in res['intruders'].get('/clock', []), res['intruders']
     log = (a / 'logs' / 'sim_node.log').read_text()
-    assert 'cmd_not_finite 1' in log and 'cmd_clamped 1' in log, log[-2000:]
-    assert 'request_seq 1' in log, log[-2000:]
+    last = [line for line in log.splitlines() if 'stopped at' in line][-1]
+    counts = dict(re.findall(r', (\w+) (\d+)', last))
+    assert 1 <= int(counts.get('cmd_not_finite', 0)) <= 5, last
+    assert 1 <= int(counts.get('cmd_clamped', 0)) <= 5, last
+    assert counts.get('request_seq') == '1', last
 
 
 def test_the_concurrent_trial_is_its_own_twin(trials):

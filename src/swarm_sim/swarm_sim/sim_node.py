@@ -18,8 +18,9 @@ first step it waits until every robot and listener is matched on its topics (up 
 Commands: a non-finite cmd_vel (or StepAck command) is rejected; one beyond the robots' limits
 (the bounds of speed_mps and turn_rate_rad_s, swarm_robot.core.params) is clamped to them;
 both are counted (``malformed`` in the last log line, by reason). The sim refuses to start
-(exit 2, one line) when /clock already has a publisher on its domain: another trial, or a
-stray process, would drive this trial's robots.
+(exit 2, one line) when /clock already has a publisher on its domain (looked for during
+``CLOCK_CHECK_S`` before it publishes, and until its first step): another trial, or a stray
+process, would drive this trial's robots.
 
 Sensing: a robot that starts a sampling pause asks for its window (SampleRequest); the sim
 makes it at the robot's pose after the next physics step with the World's sensor model and the
@@ -114,7 +115,7 @@ from swarm_robot import qos
 from swarm_robot.core import rng
 from swarm_robot.core.guard import Rejections
 from swarm_robot.core.params import param_specs
-from swarm_robot.node_utils import declare, RejectLog, run_node, to_time, UNKNOWN_NODE
+from swarm_robot.node_utils import declare, RejectLog, run_node, spin, to_time, UNKNOWN_NODE
 from swarm_sim.core.live import LiveSim
 from swarm_sim.core.world import WorldConfig
 from swarm_sim.node_params import camera_specs, SIM_NODE_SPECS
@@ -173,6 +174,7 @@ class SimNode(Node):
         self.asked = np.zeros(self.n, dtype=np.int64)    # highest window request received
         self._requests: list = []                        # (robot index, seq) to serve
         self.rejections = Rejections()
+        self.refusal: str | None = None   # why the sim stops before its first step
         self._reject_log = RejectLog(self)
         self.late_steps = 0
         self.steps = 0
@@ -229,14 +231,17 @@ class SimNode(Node):
                 time.sleep(0.1)
                 continue
             if pubs:
-                who = ', '.join(f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in pubs)
-                raise ValueError(
-                    f'/clock already has a publisher on ROS_DOMAIN_ID='
-                    f"{os.environ.get('ROS_DOMAIN_ID', '0')} ({who}): another trial or process "
-                    'uses this domain; give this trial a domain of its own')
+                raise ValueError(self._clock_taken(pubs))
             if time.monotonic() >= end:
                 return
             time.sleep(0.1)
+
+    @staticmethod
+    def _clock_taken(pubs) -> str:
+        who = ', '.join(f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in pubs)
+        return (f"/clock already has a publisher on ROS_DOMAIN_ID="
+                f"{os.environ.get('ROS_DOMAIN_ID', '0')} ({who}): another trial or process uses "
+                'this domain; give this trial a domain of its own')
 
     def _command(self, k: int, v: float, om: float, what: str) -> tuple | None:
         """Robot k's command as the sim drives it: None if it is not finite (rejected),
@@ -397,7 +402,12 @@ class SimNode(Node):
 
     def _advance(self):
         now = time.monotonic()
+        if self.refusal is not None:
+            return
         if self._wall_start is None:
+            if self.count_publishers('/clock') > 1:   # another appeared while waiting
+                self.refusal = self._clock_taken(self.get_publishers_info_by_topic('/clock'))
+                return
             ready = self._robots_ready()
             if not ready and now - self._created < self.wait_for_robots_s:
                 return
@@ -562,7 +572,16 @@ def main(args=None):
     # default queued samples that a busy sending thread then dropped for every reader
     # (docs/bags.md). Set before rclpy.init; an explicit RMW_FASTRTPS_PUBLICATION_MODE wins.
     os.environ.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS')
-    return run_node('sim_node', SimNode, args, on_exit=_report)
+    return run_node('sim_node', SimNode, args, loop=_run, on_exit=_report)
+
+
+def _run(node: SimNode) -> int:
+    """Spin until stopped; exit 2 with one line if the sim refused to start its clock."""
+    spin(node, until=lambda: node.refusal is not None)
+    if node.refusal is not None:
+        print(f'sim_node: {node.refusal}', file=sys.stderr)
+        return 2
+    return 0
 
 
 if __name__ == '__main__':
