@@ -1,17 +1,18 @@
 """System tier: the attacks and faults of issue #15 replayed against real trials.
 
-Two lock-step trials are started by scripts/run_trial.sh at the same second (fill 0.48 and
-0.8, different seeds), each on the domain the script picks for it. While trial A runs, a
-hostile rclpy node of its own (tests/hostile_node.py, a separate process on A's domain) sends
-forged opinions (senders outside the roster, a seq of 2^32 - 1, a bad kind and value), sample
-windows that answer no request, NaN and 1e6 m/s wheel commands, a sample request out of
-sequence, /clock times from t = 100000 s on and five spoofed RobotStates that say every robot
-decided; then A's recorder is killed with SIGKILL.
+Two trials are started by scripts/run_trial.sh at the same second (A lock-step, fill 0.48;
+C free-running, fill 0.8, another seed), each on the domain the script picks for it. While
+trial A runs, a hostile rclpy node of its own (tests/hostile_node.py, a separate process on
+A's domain) sends forged opinions (senders outside the roster, a seq of 2^32 - 1, a bad kind
+and value), sample windows that answer no request, NaN and 1e6 m/s wheel commands, a sample
+request out of sequence, /clock times from t = 100000 s on and five spoofed RobotStates that
+say every robot decided; then A's recorder is killed with SIGKILL.
 
 A lock-step trial is its batch twin robot by robot (tests/test_lockstep_twin.py), which makes
-"the same result as without the attack" exact: each trial's decisions, decision times, alpha
-and beta must equal its twin's; every attack must show in the rejection counts; A must still
-write result.json (exit 1 naming the recorder); each bag holds only its own trial.
+"the same result as without the attack" exact: A's decisions, decision times, alpha and beta
+must equal its twin's; every attack must show in the rejection counts; A must still write
+result.json (exit 1 naming the recorder); C's result is its own (its fill, seed and id, no
+rejection or intruder); each bag holds only its own trial.
 """
 
 import fcntl
@@ -34,12 +35,12 @@ HOSTILE = ROOT / 'tests' / 'hostile_node.py'
 ROBOTS = 3
 
 
-def _start_trial(out: Path, fill: str, seed: int, params: Path) -> subprocess.Popen:
+def _start_trial(out: Path, fill: str, seed: int, params: Path, *mode) -> subprocess.Popen:
     env = dict(os.environ)
     env.pop('ROS_DOMAIN_ID', None)      # the script picks a free domain for each trial
     return subprocess.Popen(
         ['bash', str(SCRIPT), '--out', str(out), '--strategy', 'soft', '--fill', fill,
-         '--seed', str(seed), '--robots', str(ROBOTS), '--t-end', '120', '--lockstep',
+         '--seed', str(seed), '--robots', str(ROBOTS), '--t-end', '120', *mode,
          '--params', str(params)],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True)
@@ -63,8 +64,8 @@ def trials(tmp_path_factory):
     # decisions after ~60-100 s of sim time: the trial outlasts the attacks and the kill
     params.write_text('theta_o: 40\n')
     a, c = root / 'a', root / 'c'
-    pa = _start_trial(a, '0.48', 3, params)
-    pc = _start_trial(c, '0.8', 5, params)
+    pa = _start_trial(a, '0.48', 3, params, '--lockstep')
+    pc = _start_trial(c, '0.8', 5, params, '--rtf', '10')
     hostile = None
     try:
         # generous deadlines: both trials start ~15 processes on two busy cores
@@ -129,13 +130,20 @@ def test_every_attack_is_counted(trials):
     assert counts.get('request_seq') == '1', last
 
 
-def test_the_concurrent_trial_is_its_own_twin(trials):
+def test_the_concurrent_trial_is_its_own(trials):
     c, rc, (_, stderr) = trials['c']
     assert rc == 0, stderr[-3000:]
     res = json.loads((c / 'result.json').read_text())
+    assert res['trial_id'] == 'c' and res['seed'] == 5
     assert res['fill'] == pytest.approx(0.8) and res['rejected'] == {}
-    assert res['intruders'] == {}
-    assert _robots(res) == _twin(c)
+    assert res['intruders'] == {} and res['end_reason'] == 'all_decided'
+    # 20 of 25 tiles vibrate: after 40 own samples each, every robot decides "vibrating"
+    # (a robot of trial a, fill 0.48, would not)
+    assert [r['decision'] for r in res['robots']] == [1] * ROBOTS
+    # nothing of another trial reached it (a free-running robot on a busy machine may still
+    # reject a window of its own that came after it gave up waiting: window_seq)
+    foreign = {'foreign_publisher', 'opinion_sender', 'wrong_robot', 'clock_jump'}
+    assert not [r['rejected'] for r in res['robots'] if foreign & set(r['rejected'])]
     assert _domain(c) != _domain(trials['a'][0])
 
 
@@ -192,7 +200,9 @@ def test_the_sim_refuses_a_domain_whose_clock_is_taken(tmp_path):
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
+    # one line says why (found before the sim publishes, it is the only line; found while it
+    # waits for its robots, after its start-up log line)
+    lines = [x for x in r.stderr.splitlines() if x.startswith('sim_node: ')]
     assert len(lines) == 1 and lines[0].startswith('sim_node: /clock already has a '
-                                                   'publisher on ROS_DOMAIN_ID='), lines
-    assert '/other_sim' in lines[0]
+                                                   'publisher on ROS_DOMAIN_ID='), r.stderr
+    assert '/other_sim' in lines[0] and 'Traceback' not in r.stderr

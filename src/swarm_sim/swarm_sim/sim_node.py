@@ -406,7 +406,11 @@ class SimNode(Node):
             return
         if self._wall_start is None:
             if self.count_publishers('/clock') > 1:   # another appeared while waiting
-                self.refusal = self._clock_taken(self.get_publishers_info_by_topic('/clock'))
+                pubs = self.get_publishers_info_by_topic('/clock')
+                if (any(e.node_name == UNKNOWN_NODE for e in pubs)
+                        and now - self._created < self.wait_for_robots_s):
+                    return                             # its name comes a moment later
+                self.refusal = self._clock_taken(pubs)
                 return
             ready = self._robots_ready()
             if not ready and now - self._created < self.wait_for_robots_s:
@@ -557,6 +561,8 @@ class SimNode(Node):
 
 
 def _report(node: SimNode):
+    if node.refusal is not None:
+        return
     node.get_logger().info(
         f'stopped at t={node.sim.time:.2f} s after {node.steps} steps, achieved rtf '
         f'{node.achieved_rtf():.1f}, late lock-step steps {node.late_steps}, '

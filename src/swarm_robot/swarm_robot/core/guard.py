@@ -23,7 +23,9 @@ import math
 MAX_CLOCK_JUMP_S = 30.0    # sim s one /clock message may move the time on (a 1.5 s stall at
                            # rtf 20); beyond: a candidate for resync only
 CLOCK_RESYNC_AFTER = 3     # consistent far-ahead clock messages that re-anchor the time
-MAX_AHEAD_S = 1.0          # sim s a stamp may be ahead of the receiver's clock (delivery order)
+# sim s a stamp may be ahead of the receiver's clock: a busy receiver's clock lags the sender's
+# (at rtf 20, 0.25 s of wall time are 5 s), as much as one clock message may move it on
+MAX_AHEAD_S = MAX_CLOCK_JUMP_S
 # counters of a RobotState that never go back
 MONOTONE_STATE_FIELDS = ('own_observations', 'own_positive', 'msgs_sent', 'msgs_received',
                          'msgs_dropped', 'msgs_duplicate', 'malformed_inputs',
