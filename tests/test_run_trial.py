@@ -75,6 +75,17 @@ def test_bag_has_every_topic_with_its_type(trial):
     assert qos['/robot_1/state'][0].reliability.value == 1
 
 
+def test_the_sims_windows_are_the_robots_window_s(trial):
+    """fast_params.yaml sets window_s: 0.3 for the robots; the sim, reading the same trial
+    parameter file, makes windows of 0.3 s x 350 Hz = 105 samples (the default is 175)."""
+    out, _ = trial
+    _, msgs, _ = read_bag(out / 'bag')
+    for i in (1, 2, 3):
+        windows = msgs[f'/robot_{i}/sample']
+        assert windows
+        assert {(len(w.az), w.sample_rate_hz) for w in windows} == {(105, 350.0)}
+
+
 def test_bag_counts_agree_with_what_the_nodes_report(trial):
     out, _ = trial
     _, msgs, _ = read_bag(out / 'bag')

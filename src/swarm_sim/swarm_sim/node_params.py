@@ -8,12 +8,14 @@ are the node's own. docs/parameters.md is generated from these specs.
 
 from __future__ import annotations
 
-from swarm_robot.core.params import ParamSpec, SEED
+from swarm_robot.core.params import param_specs, ParamSpec, SEED, SensingParams
 from swarm_sim.core.live import ACCEL_MODELS
 from swarm_sim.core.world import WorldConfig
 
 _W = WorldConfig.SPECS
 _WD = WorldConfig()
+_R = param_specs()
+_SD = SensingParams()
 
 
 def _period(default: float, what: str) -> ParamSpec:
@@ -32,6 +34,12 @@ SIM_NODE_SPECS: dict[str, ParamSpec] = {
                                     "authors' drawn energies (gamma) or the accelerometer "
                                     'model fitted to the real robots'),
     'dt': _W['dt']._replace(default=_WD.dt),
+    # the robots' own parameters of these names (the trial's one parameter file gives both):
+    # the windows the sim makes are the ones the robots' batch twins sense
+    'window_s': _R['window_s']._replace(default=_SD.window_s, description="the robots' "
+                                        'sample window, s (the windows the sim makes)'),
+    'rate_hz': _R['rate_hz']._replace(default=_SD.rate_hz, description="the robots' IMU "
+                                      'sample rate, Hz (the windows the sim makes)'),
     'fill_after': ParamSpec('float', -1.0, 1.0, default=-1.0, description='beyond the paper: '
                             'the surface changes to this fill ratio at t_change_s (-1 = a '
                             'fixed surface; docs/studies.md)'),

@@ -60,7 +60,10 @@ Parameters (read-only):
         engine's; fill (double, [0, 1], default 0.48); world_file (string, default ''): a
         world.txt pattern instead of a random one; sensor (string, 'ideal' | 'gamma' |
         'accelerometer', default 'ideal'): the sensor model of the windows
-        (swarm_sim.core.sensors); dt (double, default 0.05): physics step, s; fill_after
+        (swarm_sim.core.sensors); window_s (double, default 0.5) and rate_hz (double,
+        default 350.0): the robots' own parameters of these names (the trial's one parameter
+        file gives both), the length and rate of the windows made; dt (double, default 0.05):
+        physics step, s; fill_after
         (double, [-1, 1], default -1 = fixed) and t_change_s (double, default 600): the
         surface changes at t_change_s (docs/studies.md; /arena is published again); rtf (double,
         default 20.0): target real-time factor; lockstep (bool, default false); tof_period_s
@@ -114,7 +117,7 @@ from swarm_msgs.msg import Arena, SampleRequest, SampleWindow, StepAck, StepSync
 from swarm_robot import qos
 from swarm_robot.core import rng
 from swarm_robot.core.guard import Rejections
-from swarm_robot.core.params import param_specs
+from swarm_robot.core.params import param_specs, SensingParams
 from swarm_robot.node_utils import declare, RejectLog, run_node, spin, to_time, UNKNOWN_NODE
 from swarm_sim.core.live import LiveSim
 from swarm_sim.core.world import WorldConfig
@@ -149,8 +152,9 @@ class SimNode(Node):
                           pattern_file=g('world_file'), dt=float(g('dt')),
                           fill_after=None if fill_after < 0 else fill_after,
                           t_change_s=float(g('t_change_s')))
+        sensing = SensingParams(window_s=float(g('window_s')), rate_hz=float(g('rate_hz')))
         self.sim = LiveSim(cfg, accel_model=None, tof_period_s=g('tof_period_s'),
-                           pose_period_s=g('pose_period_s'))
+                           pose_period_s=g('pose_period_s'), sensing=sensing)
         self.seed = int(g('seed'))
         self.sim.reset(self.seed)
         self.dt = cfg.dt
