@@ -67,6 +67,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 from geometry_msgs.msg import Twist
 from rclpy.clock import Clock, ClockChange, ClockType, JumpThreshold
@@ -100,6 +101,11 @@ from swarm_robot.node_utils import (
 
 TOF_TOPICS = ('tof/center', 'tof/left', 'tof/right')
 MAX_DT_S = 1.0  # longest control step taken at once, s (longer gaps: the sim stalled)
+
+
+# lock-step: wall s the first step waits, once n_robots readers have matched the broadcast
+# writer, for the other readers the graph lists (a dashboard, a recorder)
+MATCH_WAIT_S = 10.0
 
 
 class RobotNode(Node):
@@ -150,6 +156,7 @@ class RobotNode(Node):
             self.ack_pub = self.create_publisher(StepAck, '/lockstep/ack', qos.STATE)
             self.create_subscription(StepSync, '/sim/step', self._on_sync, qos.STATE)
             self._matched = False
+            self._match_t0: float | None = None
             # until every robot has matched (a wall-clock timer: no input may come meanwhile)
             self._match_timer = self.create_timer(
                 0.05, self._check_matched, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -267,12 +274,31 @@ class RobotNode(Node):
         now, sent = self._sync
         if not self._matched:
             # an opinion sent before every robot's reader has matched this robot's writer
-            # would never reach them (reliable, volatile): the first step waits for that
-            # every reader the graph lists (the robots, and a dashboard or recorder) matched
-            readers = max(self.robot.n_robots, self.count_subscribers('/swarm/broadcast'))
-            self._matched = self.opinion_pub.get_subscription_count() >= readers
+            # would never reach them (reliable, volatile): the first step waits until the
+            # graph lists every robot's reader (/robot_<k>: a count alone lets a dashboard's
+            # or recorder's stand in for a robot's listed late) and as many have matched
+            infos = self.get_subscriptions_info_by_topic('/swarm/broadcast')
+            listed = len(infos)
+            spaces = {i.node_namespace for i in infos}
+            robots_listed = all(f'/robot_{k}' in spaces
+                                for k in range(1, self.robot.n_robots + 1))
+            matched = self.opinion_pub.get_subscription_count()
+            self._matched = robots_listed and matched >= max(self.robot.n_robots, listed)
             if not self._matched:
-                return
+                # a reader the graph lists but that never matches (incompatible QoS, a node
+                # gone, a stranger on the domain) must not hold the trial for ever: once the
+                # robots' count has matched, MATCH_WAIT_S is waited for the rest, then the
+                # step is taken and the shortfall named
+                if self._match_t0 is None:
+                    self._match_t0 = time.monotonic()
+                if (not robots_listed or matched < self.robot.n_robots
+                        or time.monotonic() - self._match_t0 < MATCH_WAIT_S):
+                    return
+                self.get_logger().warning(
+                    f'/swarm/broadcast: {matched} of the {listed} readers the graph lists '
+                    f'matched after {MATCH_WAIT_S:g} s; stepping on (a reader that matches '
+                    'later misses the opinions sent before)')
+                self._matched = True
         if not self.robot.ready(now, sent):
             return
         self._sync = None
