@@ -165,6 +165,9 @@ stop_all() {
   for name in "${ORDER[@]}"; do kill -KILL "${PID[$name]}" 2>/dev/null; done
   for name in "${ORDER[@]}"; do wait "${PID[$name]}" 2>/dev/null; done
 }
+yaml_str() {  # a -p value read as a string whatever it looks like (a folder named 1, true, ...)
+  local q="'"; printf "'%s'" "${1//$q/$q$q}"
+}
 mono_cs() {  # a monotonic clock, centiseconds (the wall clock may be stepped while a trial runs)
   local up; read -r up _ < /proc/uptime; echo $(( 10#${up/./} ))
 }
@@ -191,7 +194,7 @@ if [ "$RECORD" = true ]; then
   start recorder ros2 bag record -a -o "$OUT/bag" --use-sim-time "${EXCLUDE[@]}"
 fi
 start trial_monitor ros2 run swarm_analysis trial_monitor "${RA[@]}" \
-  -p "robot_ids:=[$ROBOT_IDS]" -p "output:=$OUT/result.json" -p "trial_id:=$(basename "$OUT")" \
+  -p "robot_ids:=[$ROBOT_IDS]" -p "output:=$(yaml_str "$OUT/result.json")" -p "trial_id:=$(yaml_str "$(basename "$OUT")")" \
   -p "parameters_file:=$PARAM_FILE"
 if [ "$CAMERA" = true ]; then  # before the sim, so that it sees the first frames
   start camera_node ros2 run swarm_tracker camera_node "${RA[@]}" -p "camera_info_topic:=/camera/camera_info" \

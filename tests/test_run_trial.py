@@ -27,7 +27,7 @@ def run_trial(out: Path, *args, timeout=240):
 
 @pytest.fixture(scope='module')
 def trial(tmp_path_factory):
-    out = tmp_path_factory.mktemp('trial') / 'run'
+    out = tmp_path_factory.mktemp('trial') / '007'   # a folder name YAML reads as a number
     r = run_trial(out, '--strategy', 'soft', '--fill', '0.48', '--seed', '11', '--robots', '3',
                   '--t-end', '120', '--rtf', '10', '--params', str(FAST), '--record-sensors')
     return out, r
@@ -38,6 +38,7 @@ def test_script_prints_the_result_and_leaves_the_files(trial):
     assert r.returncode == 0, r.stderr[-3000:]
     result = json.loads(r.stdout[r.stdout.index('{'):])
     assert result == json.loads((out / 'result.json').read_text())
+    assert result['trial_id'] == '007'          # the folder's name, as a string
     assert result['end_reason'] in ('all_decided', 't_end')
     assert [rb['robot_id'] for rb in result['robots']] == [1, 2, 3]
     assert (out / 'params.yaml').is_file() and (out / 'bag' / 'metadata.yaml').is_file()
