@@ -30,7 +30,8 @@ usage: run_trial.sh --fill F --seed S --robots N --out DIR [--strategy none|posi
                     [--params FILE.yaml] [--sensor ideal|gamma|accelerometer] [--loss P]
                     [--lockstep] [--backend sim|bridge] [--no-record] [--record-sensors]
                     [--domain ID]
-                    [--timeout S] [--camera] [--port DEV] [--world FILE] [--radio-loss P]
+                    [--timeout S] [--startup-timeout S] [--camera] [--port DEV] [--world FILE]
+                    [--radio-loss P]
                     [--dashboard] [--dashboard-port P]
   --strategy   information sharing: none (u-), positive (u+), soft (u^s) (default: the
                preset's, soft)
@@ -62,6 +63,10 @@ usage: run_trial.sh --fill F --seed S --robots N --out DIR [--strategy none|posi
   --domain     ROS_DOMAIN_ID (default: an exported ROS_DOMAIN_ID, else a random free one in
                1..101); held for the trial's life (a lock file in the temporary folder)
   --timeout    wall-clock limit of the whole trial, whole s (default 1800)
+  --startup-timeout
+               wall s the trial may take to start: every process up and /clock running
+               (default max(120, 60 + 6 per robot); the sim waits 30 + 3 per robot for the
+               robots to match, or this long when given)
   --camera     the sim renders the overhead camera and camera_node tracks the robots in it
                (/tracker/poses, /robot_<i>/pose_tracked); sim backend only, keep --rtf low
   --port       bridge backend with real robots: the radio gateway's serial device (no
@@ -195,7 +200,7 @@ if [ "$RECORD" = true ]; then
 fi
 start trial_monitor ros2 run swarm_analysis trial_monitor "${RA[@]}" \
   -p "robot_ids:=[$ROBOT_IDS]" -p "output:=$(yaml_str "$OUT/result.json")" -p "trial_id:=$(yaml_str "$(basename "$OUT")")" \
-  -p "parameters_file:=$PARAM_FILE"
+  -p "parameters_file:=$PARAM_FILE" -p "startup_timeout_s:=$STARTUP_TIMEOUT_S"
 if [ "$CAMERA" = true ]; then  # before the sim, so that it sees the first frames
   start camera_node ros2 run swarm_tracker camera_node "${RA[@]}" -p "camera_info_topic:=/camera/camera_info" \
     -p "qos_overrides./camera/image_raw.subscription.reliability:=reliable"  # 2 MB frames: see swarm_tracker/qos.py

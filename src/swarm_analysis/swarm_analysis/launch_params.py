@@ -210,6 +210,9 @@ def trial_parser() -> argparse.ArgumentParser:
     p.add_argument('--domain', help=DOMAIN.description + ' (default: a random free one)')
     p.add_argument('--timeout', help='wall-clock limit of the whole trial, whole s '
                    '(default 1800)')
+    p.add_argument('--startup-timeout', help='wall s the trial may take to start (every '
+                   'process up, /clock running), whole s (default max(120, 60 + 6 per '
+                   'robot))')
     p.add_argument('--camera', action='store_true', help='the sim renders the overhead '
                    'camera and camera_node tracks the robots in it (sim backend only)')
     p.add_argument('--port', help="bridge backend with real robots: the radio gateway's "
@@ -274,6 +277,9 @@ def trial(argv: list[str]) -> dict[str, str]:
     rtf = _number('--rtf', args.rtf, TIME_SCALE if bridge else RTF)
     timeout = 1800 if args.timeout is None else _parse_text(
         '--timeout', args.timeout, ParamSpec('int', 1, 10**7), 'timeout')
+    startup = None if args.startup_timeout is None else _parse_text(
+        '--startup-timeout', args.startup_timeout, ParamSpec('int', 1, 10**7),
+        'startup_timeout')
     domain = '' if args.domain is None else str(
         _parse_text('--domain', args.domain, DOMAIN, 'domain'))
     radio_loss = 0.0 if args.radio_loss is None else _parse_text(
@@ -327,8 +333,11 @@ def trial(argv: list[str]) -> dict[str, str]:
         'DOMAIN': domain, 'TIMEOUT': str(timeout), 'CAMERA': _bool(args.camera),
         'HTTP_PORT': str(http_port), 'PORT': args.port or '', 'WORLD': args.world or '',
         'RADIO_LOSS': repr(radio_loss),
-        # the sim waits for every process to come up (about 3 s each on this machine kind)
-        'WAIT_FOR_ROBOTS_S': repr(30.0 + 3.0 * n),
+        # the sim waits for every process to come up (about 3 s each on this machine kind);
+        # the monitor, started first, for the processes to start and the sim's wait
+        'WAIT_FOR_ROBOTS_S': repr(30.0 + 3.0 * n if startup is None else float(startup)),
+        'STARTUP_TIMEOUT_S': repr(float(max(120, 60 + 6 * n) if startup is None
+                                        else startup)),
         # the sim stops a second past t_end (the monitor ends the trial at t_end)
         'T_STOP': repr(float(params['t_end']) + 1.0),
     }

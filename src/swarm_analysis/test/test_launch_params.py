@@ -203,3 +203,18 @@ def test_experiment_checks_what_it_passes_on_for_every_strategy(tmp_path):
         lp.experiment(['--trials', '1', '--fill'])
     with pytest.raises(lp.UsageError, match='--strategy is set by run_experiment.sh'):
         lp.experiment(['--trials', '1', '--strategy', 'soft'])
+
+
+def test_start_up_waits_grow_with_the_swarm_and_can_be_set(tmp_path):
+    """The sim's wait for the robots (30 + 3 s per robot) and the monitor's start-up limit
+    (max(120, 60 + 6 s per robot): it starts before every robot process) scale with N;
+    --startup-timeout sets both."""
+    v, _ = run(tmp_path, name='two')                                     # 2 robots
+    assert (v['WAIT_FOR_ROBOTS_S'], v['STARTUP_TIMEOUT_S']) == ('36.0', '120.0')
+    v = lp.trial(['--fill', '0.48', '--seed', '3', '--robots', '50', '--out',
+                  str(tmp_path / 'fifty')])
+    assert (v['WAIT_FOR_ROBOTS_S'], v['STARTUP_TIMEOUT_S']) == ('180.0', '360.0')
+    v, _ = run(tmp_path, '--startup-timeout', '600', name='set')
+    assert (v['WAIT_FOR_ROBOTS_S'], v['STARTUP_TIMEOUT_S']) == ('600.0', '600.0')
+    with pytest.raises(lp.UsageError, match="--startup-timeout '0' is not allowed"):
+        run(tmp_path, '--startup-timeout', '0', name='bad')
