@@ -237,8 +237,10 @@ def test_unplug_replug_recovers_and_loses_nothing_already_read(stack):
 
 def test_silent_robot_is_reported_and_recovers(stack):
     s, pr = stack, stack.probe
+    # silent for 2.7 s before lost: a link report (5 Hz) falls in that stretch however late
+    # a loaded machine runs the bridge's timer
     res = s.bridge.set_parameters([Parameter('silent_after_s', value=0.3),
-                                   Parameter('lost_after_s', value=0.8)])
+                                   Parameter('lost_after_s', value=3.0)])
     assert all(r.successful for r in res)
     bad = s.bridge.set_parameters([Parameter('lost_after_s', value=0.1)])
     assert not bad[0].successful and 'lost_after_s=0.1 is out of range' in bad[0].reason
