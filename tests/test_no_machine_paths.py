@@ -46,7 +46,7 @@ def test_the_pattern_finds_machine_paths_and_only_those():
     text = f"a\ncd {_root('home')}me/x\n--out {_root('tmp')}mini\n{_root('root')}.x"
     assert [n for n, _ in machine_paths(text)] == [2, 3, 4]
     for fine in ('lib/home/x.py', f'https://example.org{_root("tmp")}x', 'data/real-calibration/',
-                 '~/work/x', '../shared/data/', 'rm -rf "$tmp_dir"/x'):
+                 f'~{_root("work")}x', '../shared/data/', 'rm -rf "$tmp_dir"/x'):
         assert machine_paths(fine) == [], fine
 
 

@@ -25,8 +25,6 @@ import contextlib
 import sys
 import time
 
-import yaml
-
 from swarm_analysis.commands.progress import progress
 from swarm_analysis.core import experiments as ex
 from swarm_analysis.core import stats
@@ -37,6 +35,7 @@ from swarm_robot.core.params import (
     cli_type,
     DROP_PROB,
     DT,
+    load_flat,
     N_ROBOTS,
     param_specs,
     ParamSpec,
@@ -111,11 +110,7 @@ def check_trials(n: int) -> None:
 
 def params_file_strategy(path: str | None) -> str | None:
     """The ``strategy`` a flat --params file sets, or None (no file, or no such key)."""
-    if not path:
-        return None
-    with open(path, encoding='utf-8') as fh:
-        data = yaml.safe_load(fh)
-    value = data.get('strategy') if isinstance(data, dict) else None
+    value = load_flat(path).get('strategy') if path else None
     return None if value is None else str(value)
 
 

@@ -574,8 +574,8 @@ def yaml_problem(exc: yaml.YAMLError) -> str:
     return f'{at}: ' + ' '.join(str(getattr(exc, 'problem', None) or exc).split())
 
 
-def load_config(path: str | Path, base: RobotConfig | None = None) -> RobotConfig:
-    """Read a flat YAML mapping of parameters (see ``config_from_dict``)."""
+def load_flat(path: str | Path) -> dict:
+    """The flat YAML mapping of parameter names to values in ``path`` (empty file: {})."""
     with open(path, encoding='utf-8') as fh:
         data = yaml.safe_load(fh)
     if data is None:
@@ -583,7 +583,12 @@ def load_config(path: str | Path, base: RobotConfig | None = None) -> RobotConfi
     if not isinstance(data, dict):
         raise ValueError(f'{path}: expected a mapping of parameter names to values, got '
                          f'{type(data).__name__}')
-    return config_from_dict(data, base)
+    return data
+
+
+def load_config(path: str | Path, base: RobotConfig | None = None) -> RobotConfig:
+    """Read a flat YAML mapping of parameters (see ``config_from_dict``)."""
+    return config_from_dict(load_flat(path), base)
 
 
 def save_config(cfg: RobotConfig, path: str | Path) -> None:
